@@ -1,0 +1,1 @@
+"""The intelligence layer: LLM backends, prompts, manager and operator agents, verifier, built-in planner."""

@@ -1,0 +1,64 @@
+"""The data that flows down the pyramid: process plans, skill steps, functionality calls.
+
+task (text) → :class:`ProcessPlan` of :class:`SkillStep` (manager agent) → each step becomes a
+list of :class:`FunctionalityCall` (operator agent) → the MES executes them at their URLs.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["FunctionalityCall", "OperatorPlan", "ProcessPlan", "SkillStep"]
+
+
+class SkillStep(BaseModel):
+    """One step of a process plan: a skill on a module (T1 with ``from``/``to`` params)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    skill: str
+    module: str
+    params: dict[str, Any] = Field(default_factory=dict)
+    explanation: str = ""
+
+
+class ProcessPlan(BaseModel):
+    """The manager agent's answer to a task, after verification."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    outcome: Literal["planned", "refused"]
+    task: str
+    steps: list[SkillStep] = Field(default_factory=list)
+    workpiece: str | None = None  # the workpiece the plan works on
+    target_features: list[str] = Field(default_factory=list)
+    reason: str | None = None
+    violations: list[str] = Field(default_factory=list)
+    rounds: int = 1
+    backend: str = "planner"
+
+
+class FunctionalityCall(BaseModel):
+    """One call of a module's functionality: the paper's Table 3 JSON, with parameters."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    step: int
+    description: str = ""
+    action: str
+    params: dict[str, Any] = Field(default_factory=dict)
+    url: str
+
+
+class OperatorPlan(BaseModel):
+    """The operator agent's answer to one skill request, after verification."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    module: str
+    skill: str
+    calls: list[FunctionalityCall] = Field(default_factory=list)
+    rounds: int = 1
+    backend: str = "planner"

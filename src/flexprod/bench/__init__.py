@@ -1,0 +1,1 @@
+"""The benchmark: task suites, the harness, reports."""

@@ -1,0 +1,1 @@
+"""The MES: orders, dispatch of skills to operator agents, execution, tracking in SQLite."""

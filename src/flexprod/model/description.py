@@ -1,0 +1,522 @@
+"""The plant description file format: one YAML file describes a whole plant.
+
+It is the single source from which the simulator builds its modules and from which the twin
+builds its Asset Administration Shells. The agents never read it: they see the same objects
+rebuilt from the AAS by ``flexprod.twin.client``.
+
+Validation happens in two passes: pydantic checks shapes, types and unknown keys; then
+:func:`check_references` checks what refers to what (a skill naming a missing functionality, a
+duplicate id, an expression using an unknown state variable). Both raise
+:class:`~flexprod.errors.DescriptionError` naming the file, the path inside it and the fault.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from flexprod.errors import DescriptionError, ExpressionError
+from flexprod.model.expressions import (
+    CONDITION_FUNCTIONS,
+    EFFECT_FUNCTIONS,
+    parse_condition,
+    parse_effect,
+)
+
+__all__ = [
+    "Clause",
+    "ComponentSpec",
+    "DocumentSpec",
+    "FunctionalitySpec",
+    "MaterialSpec",
+    "ModuleSpec",
+    "NameplateSpec",
+    "ParameterSpec",
+    "PlaceSpec",
+    "PlantDescription",
+    "Position",
+    "RuleSpec",
+    "SkillKind",
+    "SkillSpec",
+    "StateVarSpec",
+    "TermSpec",
+    "WorkpieceSpec",
+    "check_references",
+    "load_description",
+    "parse_description",
+    "reference_plant_path",
+]
+
+SkillKind = Literal["retrieve", "store", "transport", "ship", "check", "process"]
+ParamType = Literal["int", "float", "str", "bool", "enum", "module", "workpiece"]
+RuleKind = Literal[
+    "starts_with",  # params: kinds: [retrieve]
+    "ends_with",  # params: kinds: [store, ship]
+    "transport_between_modules",  # no params
+    "check_before_processing",  # params: check, when (condition on the initial workpiece)
+    "check_after_processing",  # params: check
+    "order",  # params: first: [features], then: [features]
+    "only_necessary",  # no params
+]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Clause(_Strict):
+    """A machine-readable expression with the plain words said about it."""
+
+    expr: str
+    text: str = ""
+
+
+class ParameterSpec(_Strict):
+    name: str = Field(pattern=r"^[a-z_][a-z0-9_]*$")
+    type: ParamType
+    description: str = ""
+    minimum: float | None = None
+    maximum: float | None = None
+    enum: list[str] | None = None
+    unit: str | None = None
+    default: Any = None
+    required: bool = True
+
+
+class FunctionalitySpec(_Strict):
+    name: str = Field(pattern=r"^[a-z_][a-z0-9_]*$")
+    description: str
+    parameters: list[ParameterSpec] = []
+    preconditions: list[Clause] = []
+    effects: list[Clause] = []
+    duration_s: float = Field(ge=0)
+    travel_to: str | None = None  # name of a module parameter: travel time is added
+    retryable: bool = True  # whether a failure of this call may be retried as it is
+
+
+class NameplateSpec(_Strict):
+    manufacturer: str = "IAS University of Stuttgart"
+    product_designation: str = ""
+    serial_number: str = ""
+    year_of_construction: str = ""
+
+
+class DocumentSpec(_Strict):
+    title: str
+    description: str = ""
+    url: str = ""
+
+
+class ComponentSpec(_Strict):
+    id: str = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")
+    name: str
+    kind: str
+    description: str = ""
+    functionalities: list[FunctionalitySpec] = []
+    nameplate: NameplateSpec = NameplateSpec()
+
+
+class StateVarSpec(_Strict):
+    name: str = Field(pattern=r"^[a-z_][a-z0-9_]*$")
+    type: Literal["bool", "enum", "module", "int", "float", "str"]
+    values: list[str] | None = None  # for enum; for module: extra non-module values
+    initial: Any
+    description: str = ""
+
+
+class PlaceSpec(_Strict):
+    name: str = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")
+    description: str = ""
+
+
+class Position(_Strict):
+    x: float
+    y: float
+
+
+class SkillSpec(_Strict):
+    id: str = Field(pattern=r"^[A-Z][A-Z0-9]*$")
+    name: str
+    description: str
+    kind: SkillKind
+    keywords: list[str] = []
+    realised_by: list[str] = Field(min_length=1)
+    parameters: list[ParameterSpec] = []
+    preconditions: list[Clause] = []  # on the workpiece the skill is applied to
+    adds_features: list[str] = []
+    adds_checks: list[str] = []
+    material_limit: str | None = None  # key into the module's material_limits
+
+
+class ModuleSpec(_Strict):
+    id: str = Field(pattern=r"^[a-z][a-z0-9_]*$")
+    name: str
+    kind: str
+    description: str
+    position: Position
+    places: list[PlaceSpec] = Field(default_factory=lambda: [PlaceSpec(name="port")])
+    state: list[StateVarSpec] = []
+    handover: Clause | None = None  # when a robot may take or give a workpiece here
+    material_limits: dict[str, list[str]] = {}
+    technical_data: dict[str, str | int | float | bool | list[str]] = {}
+    components: list[ComponentSpec] = Field(min_length=1)
+    skills: list[SkillSpec] = []
+    nameplate: NameplateSpec = NameplateSpec()
+    documentation: list[DocumentSpec] = []
+    software: dict[str, str] = {}
+
+    @property
+    def working_place(self) -> str:
+        """The place where work happens and robots hand over: the first place listed."""
+        return self.places[0].name
+
+    def functionality(self, name: str) -> FunctionalitySpec | None:
+        for comp in self.components:
+            for func in comp.functionalities:
+                if func.name == name:
+                    return func
+        return None
+
+    def component_of(self, name: str) -> ComponentSpec | None:
+        for comp in self.components:
+            if any(f.name == name for f in comp.functionalities):
+                return comp
+        return None
+
+    @property
+    def functionalities(self) -> list[FunctionalitySpec]:
+        return [f for c in self.components for f in c.functionalities]
+
+    def skill(self, skill_id: str) -> SkillSpec | None:
+        return next((s for s in self.skills if s.id == skill_id), None)
+
+
+class MaterialSpec(_Strict):
+    name: str
+    synonyms: list[str] = []
+
+
+class TermSpec(_Strict):
+    """A processing feature or a check: its name and what it means."""
+
+    name: str = Field(pattern=r"^[a-z_][a-z0-9_]*$")
+    description: str = ""
+
+
+class RuleSpec(_Strict):
+    id: str
+    kind: RuleKind
+    text: str
+    params: dict[str, Any] = {}
+
+
+class Location(_Strict):
+    module: str
+    place: str
+
+
+class WorkpieceSpec(_Strict):
+    id: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    material: str
+    shape: str = "sheet"
+    features: list[str] = []
+    checks: list[str] = []
+    returned: bool = False
+    location: Location
+
+
+class PlantDescription(_Strict):
+    id: str = Field(pattern=r"^[a-z][a-z0-9_]*$")
+    name: str
+    description: str = ""
+    materials: list[MaterialSpec] = Field(min_length=1)
+    shapes: list[str] = ["sheet"]
+    features: list[TermSpec] = []
+    checks: list[TermSpec] = []
+    rules: list[RuleSpec] = []
+    modules: list[ModuleSpec] = Field(min_length=1)
+    stock: list[WorkpieceSpec] = []
+
+    def module(self, module_id: str) -> ModuleSpec | None:
+        return next((m for m in self.modules if m.id == module_id), None)
+
+    def skill(self, skill_id: str) -> tuple[ModuleSpec, SkillSpec] | None:
+        """The first module offering the skill, with the skill."""
+        for mod in self.modules:
+            s = mod.skill(skill_id)
+            if s is not None:
+                return mod, s
+        return None
+
+    @property
+    def material_names(self) -> list[str]:
+        return [m.name for m in self.materials]
+
+
+# --- loading -------------------------------------------------------------------------------
+
+
+def reference_plant_path() -> Path:
+    """Path of the shipped reference plant (the paper's laboratory)."""
+    return Path(__file__).resolve().parent.parent / "plants" / "ias_lab.yaml"
+
+
+def _loc_to_path(loc: tuple[int | str, ...], data: Any) -> str:
+    """Render a pydantic location as ``modules[2] (cnc_1).skills[0] (M1).realised_by``."""
+    parts: list[str] = []
+    node = data
+    for item in loc:
+        if isinstance(item, int):
+            label = f"[{item}]"
+            child = node[item] if isinstance(node, list) and item < len(node) else None
+            if isinstance(child, dict):
+                ident = child.get("id") or child.get("name")
+                if ident is not None:
+                    label += f" ({ident})"
+            parts.append(label)
+            node = child
+        else:
+            parts.append(("." if parts else "") + str(item))
+            node = node.get(item) if isinstance(node, dict) else None
+    return "".join(parts) or "(top)"
+
+
+def parse_description(data: Any, *, file: str = "<memory>") -> PlantDescription:
+    """Validate parsed YAML/JSON data; raise :class:`DescriptionError` on the first problem."""
+    if not isinstance(data, dict):
+        raise DescriptionError("the top level must be a mapping", file=file)
+    try:
+        plant = PlantDescription.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = tuple(x for x in err["loc"] if not (isinstance(x, str) and "[" in x))
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            msg = f"unknown key {loc[-1]!r}"
+            loc = loc[:-1]
+        more = f" (and {len(exc.errors()) - 1} more problems)" if len(exc.errors()) > 1 else ""
+        raise DescriptionError(msg + more, file=file, path=_loc_to_path(loc, data)) from None
+    check_references(plant, file=file)
+    return plant
+
+
+def load_description(path: str | Path | None = None) -> PlantDescription:
+    """Load and validate a plant description file (default: the reference plant)."""
+    p = Path(path) if path is not None else reference_plant_path()
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DescriptionError(f"cannot read the file ({exc.strerror})", file=str(p)) from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise DescriptionError(f"not valid YAML: {exc}", file=str(p)) from exc
+    return parse_description(data, file=str(p))
+
+
+# --- cross references ----------------------------------------------------------------------
+
+
+def _dupes(items: list[str]) -> list[str]:
+    seen: set[str] = set()
+    return sorted({x for x in items if x in seen or seen.add(x)})  # type: ignore[func-returns-value]
+
+
+def check_references(plant: PlantDescription, *, file: str = "<memory>") -> None:
+    """Check everything that refers to something else; raise on the first dangling reference."""
+
+    def fail(path: str, msg: str) -> None:
+        raise DescriptionError(msg, file=file, path=path)
+
+    materials = set(plant.material_names)
+    features = {f.name for f in plant.features}
+    checks = {c.name for c in plant.checks}
+    module_ids = [m.id for m in plant.modules]
+    for d in _dupes(module_ids):
+        fail("modules", f"duplicate module id {d!r}")
+    skill_ids = [s.id for m in plant.modules for s in m.skills]
+    for d in _dupes(skill_ids):
+        # the same skill id on several modules is allowed only for identical skill names
+        owners = [m for m in plant.modules if m.skill(d)]
+        names = {m.skill(d).name for m in owners}  # type: ignore[union-attr]
+        if len(names) > 1:
+            fail("modules", f"skill id {d!r} is used for different skills on "
+                 f"{', '.join(m.id for m in owners)}")
+    comp_ids = [c.id for m in plant.modules for c in m.components]
+    for d in _dupes(comp_ids):
+        fail("modules", f"duplicate component id {d!r}")
+
+    for mi, mod in enumerate(plant.modules):
+        mpath = f"modules[{mi}] ({mod.id})"
+        places = [p.name for p in mod.places]
+        for d in _dupes(places):
+            fail(f"{mpath}.places", f"duplicate place {d!r}")
+        var_names = [v.name for v in mod.state]
+        for d in _dupes(var_names):
+            fail(f"{mpath}.state", f"duplicate state variable {d!r}")
+        for vi, var in enumerate(mod.state):
+            _check_var(var, module_ids, fail, f"{mpath}.state[{vi}] ({var.name})")
+        for key, mats in mod.material_limits.items():
+            for mat in mats:
+                if mat not in materials:
+                    fail(f"{mpath}.material_limits.{key}",
+                         f"unknown material {mat!r} (known: {', '.join(sorted(materials))})")
+        func_names = [f.name for f in mod.functionalities]
+        for d in _dupes(func_names):
+            fail(f"{mpath}.components", f"duplicate functionality {d!r} on module {mod.id}")
+        if mod.handover is not None:
+            _check_expr(mod.handover.expr, set(var_names), set(), fail, f"{mpath}.handover", False)
+        for ci, comp in enumerate(mod.components):
+            for fi, func in enumerate(comp.functionalities):
+                fpath = f"{mpath}.components[{ci}] ({comp.id}).functionalities[{fi}] ({func.name})"
+                pnames = [p.name for p in func.parameters]
+                for d in _dupes(pnames):
+                    fail(f"{fpath}.parameters", f"duplicate parameter {d!r}")
+                for pi, par in enumerate(func.parameters):
+                    _check_param(par, fail, f"{fpath}.parameters[{pi}] ({par.name})")
+                if func.travel_to is not None and func.travel_to not in pnames:
+                    fail(f"{fpath}.travel_to", f"no parameter named {func.travel_to!r}")
+                scope = set(var_names) | set(pnames)
+                for i, cl in enumerate(func.preconditions):
+                    _check_expr(cl.expr, scope, set(), fail, f"{fpath}.preconditions[{i}]", False)
+                for i, cl in enumerate(func.effects):
+                    _check_expr(cl.expr, scope, set(var_names), fail, f"{fpath}.effects[{i}]", True)
+                    _check_terms(cl.expr, features, checks, fail, f"{fpath}.effects[{i}]")
+        for si, skill in enumerate(mod.skills):
+            spath = f"{mpath}.skills[{si}] ({skill.id})"
+            for ri, fname in enumerate(skill.realised_by):
+                if fname not in func_names:
+                    fail(f"{spath}.realised_by[{ri}]",
+                         f"module {mod.id} has no functionality {fname!r} "
+                         f"(it has: {', '.join(func_names) or 'none'})")
+            for ffi, feat in enumerate(skill.adds_features):
+                if feat not in features:
+                    fail(f"{spath}.adds_features[{ffi}]", f"unknown feature {feat!r}")
+            for cci, chk in enumerate(skill.adds_checks):
+                if chk not in checks:
+                    fail(f"{spath}.adds_checks[{cci}]", f"unknown check {chk!r}")
+            if skill.material_limit is not None and skill.material_limit not in mod.material_limits:
+                fail(f"{spath}.material_limit",
+                     f"module {mod.id} has no material limit {skill.material_limit!r}")
+            for i, cl in enumerate(skill.preconditions):
+                _check_expr(cl.expr, {p.name for p in skill.parameters}, set(), fail,
+                            f"{spath}.preconditions[{i}]", False)
+            for pi, par in enumerate(skill.parameters):
+                _check_param(par, fail, f"{spath}.parameters[{pi}] ({par.name})")
+
+    for ri, rule in enumerate(plant.rules):
+        _check_rule(rule, features, checks, fail, f"rules[{ri}] ({rule.id})")
+    for d in _dupes([r.id for r in plant.rules]):
+        fail("rules", f"duplicate rule id {d!r}")
+
+    occupied: dict[tuple[str, str], str] = {}
+    for d in _dupes([w.id for w in plant.stock]):
+        fail("stock", f"duplicate workpiece id {d!r}")
+    for wi, wp in enumerate(plant.stock):
+        wpath = f"stock[{wi}] ({wp.id})"
+        if wp.material not in materials:
+            fail(f"{wpath}.material",
+                 f"unknown material {wp.material!r} (known: {', '.join(sorted(materials))})")
+        if wp.shape not in plant.shapes:
+            fail(f"{wpath}.shape", f"unknown shape {wp.shape!r} (known: {', '.join(plant.shapes)})")
+        for f in wp.features:
+            if f not in features:
+                fail(f"{wpath}.features", f"unknown feature {f!r}")
+        for c in wp.checks:
+            if c not in checks:
+                fail(f"{wpath}.checks", f"unknown check {c!r}")
+        mod = plant.module(wp.location.module)
+        if mod is None:
+            fail(f"{wpath}.location.module", f"unknown module {wp.location.module!r}")
+            return
+        if wp.location.place not in [p.name for p in mod.places]:
+            fail(f"{wpath}.location.place",
+                 f"module {mod.id} has no place {wp.location.place!r}")
+        key = (wp.location.module, wp.location.place)
+        if key in occupied:
+            fail(f"{wpath}.location",
+                 f"{key[0]}/{key[1]} already holds workpiece {occupied[key]!r}")
+        occupied[key] = wp.id
+
+
+def _check_var(var: StateVarSpec, module_ids: list[str], fail: Any, path: str) -> None:
+    if var.type == "enum":
+        if not var.values:
+            fail(path, "an enum state variable needs 'values'")
+        elif var.initial not in var.values:
+            fail(f"{path}.initial", f"{var.initial!r} is not one of {var.values}")
+    elif var.type == "bool" and not isinstance(var.initial, bool):
+        fail(f"{path}.initial", "a bool state variable needs true or false")
+    elif var.type == "module":
+        allowed = module_ids + (var.values or [])
+        if var.initial not in allowed:
+            fail(f"{path}.initial", f"{var.initial!r} is not a module id or one of {var.values}")
+
+
+def _check_param(par: ParameterSpec, fail: Any, path: str) -> None:
+    if par.type == "enum" and not par.enum:
+        fail(path, "an enum parameter needs 'enum'")
+    if par.enum is not None and par.default is not None and par.default not in par.enum:
+        fail(f"{path}.default", f"{par.default!r} is not one of {par.enum}")
+    if (par.minimum is not None and par.maximum is not None and par.minimum > par.maximum):
+        fail(path, "minimum is greater than maximum")
+
+
+def _check_expr(src: str, scope: set[str], targets: set[str], fail: Any, path: str,
+                effect: bool) -> None:
+    try:
+        parsed = parse_effect(src) if effect else parse_condition(src)
+    except ExpressionError as exc:
+        fail(path, str(exc))
+        return
+    unknown = set(parsed.names) - scope - {"wp"}
+    if unknown:
+        fail(path, f"{src!r}: unknown name(s) {', '.join(sorted(unknown))} "
+             f"(known: {', '.join(sorted(scope | {'wp'}))})")
+    target = getattr(parsed, "target", None)
+    if effect and target is not None and target not in targets:
+        fail(path, f"{src!r}: {target!r} is not a state variable of this module")
+
+
+def _check_terms(src: str, features: set[str], checks: set[str], fail: Any, path: str) -> None:
+    eff = parse_effect(src)
+    if eff.function in ("add_feature", "add_check") and eff.args:
+        import ast
+
+        arg = eff.args[0]
+        if isinstance(arg, ast.Constant):
+            known = features if eff.function == "add_feature" else checks
+            if arg.value not in known:
+                fail(path, f"{src!r}: unknown {eff.function[4:]} {arg.value!r}")
+
+
+def _check_rule(rule: RuleSpec, features: set[str], checks: set[str], fail: Any, path: str) -> None:
+    p = rule.params
+    need: dict[str, list[str]] = {
+        "starts_with": ["kinds"], "ends_with": ["kinds"], "transport_between_modules": [],
+        "check_before_processing": ["check"], "check_after_processing": ["check"],
+        "order": ["first", "then"], "only_necessary": [],
+    }
+    optional = {"check_before_processing": ["when"]}
+    allowed = set(need[rule.kind]) | set(optional.get(rule.kind, []))
+    for key in p:
+        if key not in allowed:
+            fail(f"{path}.params", f"unknown key {key!r} for a {rule.kind} rule")
+    for key in need[rule.kind]:
+        if key not in p:
+            fail(f"{path}.params", f"a {rule.kind} rule needs {key!r}")
+    if "check" in p and p["check"] not in checks:
+        fail(f"{path}.params.check", f"unknown check {p['check']!r}")
+    for key in ("first", "then"):
+        for f in p.get(key, []):
+            if f not in features:
+                fail(f"{path}.params.{key}", f"unknown feature {f!r}")
+    if "when" in p:
+        _check_expr(str(p["when"]), set(), set(), fail, f"{path}.params.when", False)
+
+
+# keep the tables importable for documentation renderers
+EXPRESSION_FUNCTIONS = {**CONDITION_FUNCTIONS, **EFFECT_FUNCTIONS}

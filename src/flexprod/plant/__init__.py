@@ -1,0 +1,1 @@
+"""The simulated plant: modules, workpieces, clock, faults, and its REST control services."""

@@ -1,0 +1,1 @@
+"""Digital twins: Asset Administration Shells built from the plant description, served over the AAS API v3."""

@@ -1,0 +1,80 @@
+"""What a reader of the twin gets: the plant as rebuilt from the AAS, plus its service URLs.
+
+The agents and the MES work on a :class:`TwinPlant` only. It is produced by
+``flexprod.twin.client`` from any AAS API v3 server, or (for tests and offline tools) by
+:func:`twin_from_description` with the same result the AAS round trip gives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from flexprod.model.description import PlantDescription
+from flexprod.model.state import PlantState, WorkpieceState
+
+__all__ = ["TwinPlant", "functionality_url", "state_from_statuses", "twin_from_description"]
+
+
+def functionality_url(control_url: str, module_id: str, name: str) -> str:
+    """The control-service URL of a functionality (the paper's URL scheme)."""
+    return f"{control_url.rstrip('/')}/{module_id}/functionalities/{name}"
+
+
+@dataclass(frozen=True)
+class TwinPlant:
+    """The plant as its digital twin describes it.
+
+    ``description`` holds modules, skills, functionalities (with parameters, preconditions and
+    effects), technical data, materials and process rules; its ``stock`` is empty because
+    dynamic data is not copied into the twin. ``functionality_urls`` maps (module id,
+    functionality name) to the control URL the AAS holds; ``status_urls`` maps a module id to
+    its live status service. No other URL may ever be called.
+    """
+
+    description: PlantDescription
+    functionality_urls: dict[tuple[str, str], str]
+    status_urls: dict[str, str]
+    events_url: str | None = None
+    aas_url: str | None = None
+    shell_ids: dict[str, str] = field(default_factory=dict)  # module id -> AAS id
+
+    def url(self, module_id: str, name: str) -> str | None:
+        return self.functionality_urls.get((module_id, name))
+
+    @property
+    def allowed_urls(self) -> frozenset[str]:
+        return frozenset(self.functionality_urls.values()) | frozenset(self.status_urls.values())
+
+
+def twin_from_description(description: PlantDescription, control_url: str) -> TwinPlant:
+    """The twin view of a description without an AAS server (what the AAS round trip yields)."""
+    base = control_url.rstrip("/")
+    urls = {
+        (m.id, f.name): functionality_url(base, m.id, f.name)
+        for m in description.modules
+        for f in m.functionalities
+    }
+    status = {m.id: f"{base}/{m.id}/status" for m in description.modules}
+    return TwinPlant(
+        description=description.model_copy(update={"stock": []}),
+        functionality_urls=urls,
+        status_urls=status,
+        events_url=f"{base}/events",
+    )
+
+
+def state_from_statuses(statuses: dict[str, dict[str, Any]]) -> PlantState:
+    """Rebuild a :class:`PlantState` from the JSON of every module's ``GET /{module}/status``.
+
+    A status body is ``{"module": id, "vars": {...}, "places": {place: wp_id | null},
+    "workpieces": {wp_id: {id, material, shape, features, checks, returned}}, ...}`` listing
+    the workpieces at that module.
+    """
+    state = PlantState()
+    for module_id, body in statuses.items():
+        state.vars[module_id] = dict(body.get("vars", {}))
+        state.places[module_id] = dict(body.get("places", {}))
+        for wp_id, wp in body.get("workpieces", {}).items():
+            state.workpieces[wp_id] = WorkpieceState.from_dict(wp)
+    return state
