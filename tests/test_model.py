@@ -31,7 +31,8 @@ def test_reference_plant_loads_with_six_modules() -> None:
 @pytest.mark.parametrize(
     ("mutate", "path_part", "message"),
     [
-        (lambda d: d["modules"][0].update(colour="red"), "modules[0] (storage_1)", "unknown key 'colour'"),
+        (lambda d: d["modules"][0].update(colour="red"), "modules[0] (storage_1)",
+         "unknown key 'colour'"),
         (lambda d: d["modules"][3]["skills"][0]["realised_by"].append("bore"),
          "skills[0] (M1).realised_by[8]", "no functionality 'bore'"),
         (lambda d: d["modules"][3]["skills"][0].update(kind="magic"), "skills[0]", "kind"),

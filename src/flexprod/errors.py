@@ -119,7 +119,9 @@ class PreconditionError(PlantError):
 class FaultError(PlantError):
     """An injected fault made the call fail; ``retryable`` says whether trying again may work."""
 
-    def __init__(self, message: str, *, retryable: bool = True, state: dict[str, Any] | None = None):
+    def __init__(
+        self, message: str, *, retryable: bool = True, state: dict[str, Any] | None = None
+    ):
         self.retryable = retryable
         super().__init__(message, state=state)
 

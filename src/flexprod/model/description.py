@@ -428,18 +428,18 @@ def check_references(plant: PlantDescription, *, file: str = "<memory>") -> None
         for c in wp.checks:
             if c not in checks:
                 fail(f"{wpath}.checks", f"unknown check {c!r}")
-        mod = plant.module(wp.location.module)
-        if mod is None:
+        holder = plant.module(wp.location.module)
+        if holder is None:
             fail(f"{wpath}.location.module", f"unknown module {wp.location.module!r}")
             return
-        if wp.location.place not in [p.name for p in mod.places]:
+        if wp.location.place not in [p.name for p in holder.places]:
             fail(f"{wpath}.location.place",
-                 f"module {mod.id} has no place {wp.location.place!r}")
-        key = (wp.location.module, wp.location.place)
-        if key in occupied:
+                 f"module {holder.id} has no place {wp.location.place!r}")
+        spot = (wp.location.module, wp.location.place)
+        if spot in occupied:
             fail(f"{wpath}.location",
-                 f"{key[0]}/{key[1]} already holds workpiece {occupied[key]!r}")
-        occupied[key] = wp.id
+                 f"{spot[0]}/{spot[1]} already holds workpiece {occupied[spot]!r}")
+        occupied[spot] = wp.id
 
 
 def _check_var(var: StateVarSpec, module_ids: list[str], fail: Any, path: str) -> None:

@@ -18,7 +18,6 @@ checked syntax tree, nothing is ever passed to ``eval``.
 from __future__ import annotations
 
 import ast
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Protocol

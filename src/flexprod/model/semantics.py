@@ -103,9 +103,8 @@ def _coerce(par: ParameterSpec, value: Any, plant: PlantDescription) -> Any:
         return value
     if not isinstance(value, str):
         raise bad(f"expected a string, got {value!r}")
-    if par.type == "enum" or par.enum:
-        if value not in (par.enum or []):
-            raise bad(f"{value!r} is not one of {par.enum}", par.enum)
+    if (par.type == "enum" or par.enum) and value not in (par.enum or []):
+        raise bad(f"{value!r} is not one of {par.enum}", par.enum)
     if par.type == "module":
         ids = [m.id for m in plant.modules]
         if value not in ids:
