@@ -1,1 +1,3 @@
 """The benchmark: task suites, the harness, reports."""
+
+__all__: list[str] = []

@@ -1,0 +1,239 @@
+"""The plant's REST control services (FastAPI): the retrofitted interfaces of the modules.
+
+Per module (the paper's URL scheme)::
+
+    POST /{module}/functionalities/{name}   JSON body = parameters, optional Idempotency-Key
+    GET  /{module}/status                   live operational data
+    GET  /{module}/functionalities          names, descriptions, parameters, pre/effects
+
+Plant-wide: ``GET /events?since=`` (``&format=text`` for the paper's text form),
+``GET /events/stream`` (NDJSON), ``GET /workpieces/{id}/history``, ``GET /state``,
+``POST/GET/DELETE /faults``, ``POST /admin/reset``.
+
+Errors become HTTP in one place, :func:`error_response`, from the flexprod error tree:
+``{"error": {"type", "message", "parameter"?, "allowed"?, "state"?, "retryable"?}}``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import AsyncIterator
+from typing import Annotated, Any
+
+from fastapi import Body, FastAPI, Header, Query, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse, PlainTextResponse, Response, StreamingResponse
+from pydantic import BaseModel, ConfigDict
+
+from flexprod.errors import (
+    DescriptionError,
+    FaultError,
+    FlexprodError,
+    InvariantError,
+    ParameterError,
+    PlantError,
+    PreconditionError,
+    UnknownFunctionalityError,
+    UnknownModuleError,
+)
+from flexprod.model.description import WorkpieceSpec
+from flexprod.model.semantics import resolve
+from flexprod.plant.distributed import HandoverRequest
+from flexprod.plant.faults import FaultSpec
+from flexprod.plant.simulator import SimulatedPlant
+
+__all__ = ["ERROR_STATUS", "create_control_app", "error_body", "error_response"]
+
+#: error class -> (HTTP status, error type); the first matching class (in order) wins
+ERROR_STATUS: list[tuple[type[FlexprodError], int, str]] = [
+    (UnknownModuleError, 404, "unknown_module"),
+    (UnknownFunctionalityError, 404, "unknown_functionality"),
+    (ParameterError, 422, "parameter"),
+    (PreconditionError, 409, "precondition"),
+    (FaultError, 503, "fault"),
+    (InvariantError, 500, "invariant"),
+    (DescriptionError, 422, "description"),
+    (PlantError, 400, "plant"),
+    (FlexprodError, 500, "internal"),
+]
+
+
+def error_body(exc: FlexprodError) -> tuple[int, dict[str, Any]]:
+    """The HTTP status and JSON body for one of our errors."""
+    status, kind = next((s, k) for cls, s, k in ERROR_STATUS if isinstance(exc, cls))
+    err: dict[str, Any] = {"type": kind, "message": str(exc)}
+    if isinstance(exc, ParameterError):
+        err["parameter"] = exc.parameter
+        err["allowed"] = exc.allowed
+    if isinstance(exc, PlantError) and exc.state is not None:
+        err["state"] = exc.state
+    if isinstance(exc, FaultError):
+        err["retryable"] = exc.retryable
+    return status, {"error": err}
+
+
+def error_response(exc: FlexprodError) -> JSONResponse:
+    status, body = error_body(exc)
+    headers = {"Retry-After": "1"} if isinstance(exc, FaultError) and exc.retryable else None
+    return JSONResponse(body, status_code=status, headers=headers)
+
+
+class ResetBody(BaseModel):
+    """Body of ``POST /admin/reset``: another stock for the fresh plant (optional)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    stock: list[WorkpieceSpec] | None = None
+
+
+def _functionality_doc(plant: SimulatedPlant, module_id: str) -> dict[str, Any]:
+    mod = plant.module(module_id)
+    out = []
+    for comp in mod.components:
+        for func in comp.functionalities:
+            out.append({
+                "name": func.name, "component": comp.id, "description": func.description,
+                "path": f"/{mod.id}/functionalities/{func.name}",
+                "parameters": [p.model_dump(exclude_none=True) for p in func.parameters],
+                "preconditions": [c.model_dump() for c in func.preconditions],
+                "effects": [c.model_dump() for c in func.effects],
+                "duration_s": func.duration_s, "retryable": func.retryable,
+            })
+    return {"module": mod.id, "name": mod.name, "functionalities": out}
+
+
+def create_control_app(plant: SimulatedPlant, modules: list[str] | None = None) -> FastAPI:
+    """The control services of ``plant``; with ``modules``, only those modules are served.
+
+    Plant-wide endpoints (events, state, faults, reset) are always served.
+    """
+    for m in modules or []:
+        plant.module(m)  # unknown ids fail here, at start-up
+    served = list(modules) if modules else plant.module_ids
+    app = FastAPI(title=f"flexprod control services: {plant.description.name}",
+                  version="1", description=__doc__)
+
+    def served_module(module_id: str) -> str:
+        if module_id not in served:
+            plant.module(module_id)  # unknown module: the usual 404
+            raise UnknownModuleError(
+                f"module {module_id!r} is not served here (served: {', '.join(served)})")
+        return module_id
+
+    @app.exception_handler(FlexprodError)
+    async def _flexprod_error(_: Request, exc: FlexprodError) -> JSONResponse:
+        return error_response(exc)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation_error(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = exc.errors()
+        first = errors[0] if errors else {}
+        loc = [str(x) for x in first.get("loc", ()) if x != "body"]
+        if first.get("type") == "json_invalid":
+            msg = "the request body is not valid JSON"
+        else:
+            where = ".".join(loc) or "body"
+            msg = f"{where}: {first.get('msg', 'invalid request')}"
+        return error_response(ParameterError(msg, parameter=loc[-1] if loc else None))
+
+    # --- plant-wide --------------------------------------------------------------------
+
+    @app.get("/")
+    async def index() -> dict[str, Any]:
+        return {"plant": plant.description.id, "name": plant.description.name,
+                "modules": served, "time_scale": str(plant.clock.scale)}
+
+    @app.get("/events", response_model=None)
+    async def events(
+        since: Annotated[int, Query(ge=0)] = 0,
+        format: Annotated[str, Query(pattern="^(json|text)$")] = "json",
+    ) -> Any:
+        found = plant.events.since(since)
+        if format == "text":
+            return PlainTextResponse("".join(e.text() + "\n" for e in found))
+        return [e.to_dict() for e in found]
+
+    @app.get("/events/stream")
+    async def events_stream(
+        since: Annotated[int, Query(ge=0)] = 0,
+        limit: Annotated[int | None, Query(ge=1, description="stop after this many events")
+                         ] = None,
+        idle_timeout_s: Annotated[float | None, Query(
+            gt=0, description="stop when no event came for this long (wall seconds)")] = None,
+    ) -> StreamingResponse:
+        async def lines() -> AsyncIterator[bytes]:
+            cursor, sent = since, 0
+            while limit is None or sent < limit:
+                news = await plant.events.wait(cursor, idle_timeout_s)
+                if not news:
+                    return
+                for event in news:
+                    yield (json.dumps(event.to_dict()) + "\n").encode()
+                    cursor, sent = event.seq, sent + 1
+                    if limit is not None and sent >= limit:
+                        return
+
+        return StreamingResponse(lines(), media_type="application/x-ndjson")
+
+    @app.get("/workpieces/{workpiece}/history")
+    async def workpiece_history(workpiece: str) -> dict[str, Any]:
+        return {"workpiece": workpiece,
+                "events": [e.to_dict() for e in plant.history(workpiece)]}
+
+    @app.get("/state")
+    async def state() -> dict[str, Any]:
+        return plant.state_dump()
+
+    @app.get("/faults")
+    async def list_faults() -> list[dict[str, Any]]:
+        return [f.to_dict() for f in plant.faults.list()]
+
+    @app.post("/faults", status_code=201)
+    async def add_fault(spec: FaultSpec) -> dict[str, Any]:
+        return plant.inject_fault(spec).to_dict()
+
+    @app.delete("/faults")
+    async def clear_faults() -> dict[str, Any]:
+        return {"removed": plant.remove_fault()}
+
+    @app.delete("/faults/{fault_id}")
+    async def remove_fault(fault_id: str) -> dict[str, Any]:
+        return {"removed": plant.remove_fault(fault_id)}
+
+    @app.post("/admin/reset")
+    async def reset(body: ResetBody | None = None) -> dict[str, Any]:
+        plant.reset(body.stock if body is not None else None)
+        return plant.state_dump()
+
+    @app.post("/_peer/handover", include_in_schema=False)
+    async def peer_handover(request: HandoverRequest) -> dict[str, Any]:
+        """Internal: another process's call changes the places of a module owned here."""
+        return await plant.receive_handover(request)
+
+    # --- per module --------------------------------------------------------------------
+
+    @app.get("/{module}/status")
+    async def status(module: str) -> dict[str, Any]:
+        return plant.status(served_module(module))
+
+    @app.get("/{module}/functionalities")
+    async def functionalities(module: str) -> dict[str, Any]:
+        return _functionality_doc(plant, served_module(module))
+
+    @app.post("/{module}/functionalities/{name}")
+    async def call(
+        module: str, name: str,
+        params: Annotated[dict[str, Any] | None, Body()] = None,
+        idempotency_key: Annotated[str | None, Header(alias="Idempotency-Key")] = None,
+    ) -> dict[str, Any]:
+        resolve(plant.description, served_module(module), name)
+        return await plant.call(module, name, params, idempotency_key=idempotency_key)
+
+    @app.get("/{module}/functionalities/{name}")
+    async def functionality(module: str, name: str) -> Response:
+        _, func = resolve(plant.description, served_module(module), name)
+        doc = _functionality_doc(plant, module)
+        entry = next(f for f in doc["functionalities"] if f["name"] == func.name)
+        return JSONResponse(entry)
+
+    return app

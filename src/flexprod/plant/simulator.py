@@ -1,0 +1,491 @@
+"""The simulated plant: the shared state, one lock per module, the clock, faults, the log.
+
+The meaning of a call (parameters, preconditions, effects, duration) is
+:func:`flexprod.model.semantics.apply_call`; this class adds what a real plant has around it:
+
+- a module does one thing at a time (an ``asyncio.Lock`` per module), different modules work
+  concurrently; one short global lock around check + apply keeps the shared state consistent;
+- time passes (:class:`~flexprod.plant.clock.Clock`): a call starts when its module and the
+  workpiece it touches are free and ends after its duration;
+- faults can be injected; every outcome goes to the event log;
+- the invariant (every workpiece in exactly one place) is checked after every call;
+- an ``Idempotency-Key`` makes a retried request return the stored result, executing nothing.
+
+A call that fails changes nothing. Checks happen when the call starts; in real-time mode the
+effects are applied when its duration has passed (re-checked then, since other modules may
+have changed the plant meanwhile).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import copy
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from flexprod.errors import (
+    FaultError,
+    ParameterError,
+    PreconditionError,
+    UnknownModuleError,
+)
+from flexprod.model.description import (
+    FunctionalitySpec,
+    ModuleSpec,
+    PlantDescription,
+    WorkpieceSpec,
+    check_references,
+)
+from flexprod.model.semantics import CallResult, apply_call, initial_state, resolve
+from flexprod.model.state import OUTSIDE, PlantState
+from flexprod.plant.clock import Clock, TimeScale
+from flexprod.plant.distributed import (
+    HandoverRequest,
+    PeerLink,
+    merge_module,
+    reads_other_modules,
+)
+from flexprod.plant.events import (
+    Event,
+    EventKind,
+    EventLog,
+    call_message,
+    fault_message,
+    module_title,
+    refused_message,
+)
+from flexprod.plant.faults import Fault, FaultInjector, FaultSpec
+
+__all__ = ["SimulatedPlant"]
+
+#: how many idempotency keys are remembered (the oldest are forgotten first; reset clears)
+_IDEMPOTENCY_KEYS_KEPT = 10_000
+
+
+@dataclass
+class _Diff:
+    """What a call changed: moved workpieces, gained features/checks, touched modules."""
+
+    moved: dict[str, tuple[str, str]]  # wp -> (from, to) as "module/place" or "outside"
+    added_features: dict[str, list[str]]
+    added_checks: dict[str, list[str]]
+    touched_modules: set[str]
+
+
+def _where(state: PlantState, wp_id: str) -> str | None:
+    ref = state.location(wp_id)
+    if ref is None:
+        return None
+    return OUTSIDE if ref.module is None else f"{ref.module}/{ref.place}"
+
+
+def _diff(before: PlantState, after: PlantState) -> _Diff:
+    moved: dict[str, tuple[str, str]] = {}
+    feats: dict[str, list[str]] = {}
+    checks: dict[str, list[str]] = {}
+    touched: set[str] = set()
+    for module, places in after.places.items():
+        if places != before.places.get(module):
+            touched.add(module)
+    for wp_id, wp in after.workpieces.items():
+        old = before.workpieces.get(wp_id)
+        src, dst = _where(before, wp_id), _where(after, wp_id)
+        if src != dst and src is not None and dst is not None:
+            moved[wp_id] = (src, dst)
+        if old is not None:
+            new_f = [f for f in wp.features if f not in old.features]
+            new_c = [c for c in wp.checks if c not in old.checks]
+            if new_f:
+                feats[wp_id] = new_f
+            if new_c:
+                checks[wp_id] = new_c
+    return _Diff(moved, feats, checks, touched)
+
+
+class _Locks:
+    """Per-module locks plus the global state lock, made anew for each event loop.
+
+    asyncio primitives belong to one loop; a plant used from several loops (tests, a server
+    restarted in one process) gets fresh locks whenever the running loop changes.
+    """
+
+    def __init__(self, modules: list[str]) -> None:
+        self._modules = modules
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self.module: dict[str, asyncio.Lock] = {}
+        self.state = asyncio.Lock()
+
+    def ensure(self) -> None:
+        loop = asyncio.get_running_loop()
+        if loop is not self._loop:
+            self._loop = loop
+            self.module = {m: asyncio.Lock() for m in self._modules}
+            self.state = asyncio.Lock()
+
+    def busy(self, module: str) -> bool:
+        lock = self.module.get(module)
+        return lock is not None and lock.locked()
+
+
+class SimulatedPlant:
+    """A running simulation of a plant description.
+
+    By default the process owns every module. With ``owned`` and ``peers`` it owns only
+    some and reaches the others through a :class:`~flexprod.plant.distributed.PeerLink`
+    (one module per process, see :mod:`flexprod.plant.distributed`).
+    """
+
+    def __init__(self, description: PlantDescription,
+                 time_scale: TimeScale | str | float | None = None, *,
+                 owned: Iterable[str] | None = None, peers: PeerLink | None = None) -> None:
+        self.description = description
+        self._initial_description = description
+        self.clock = Clock(time_scale)
+        self.events = EventLog()
+        self.faults = FaultInjector()
+        self._locks = _Locks([m.id for m in description.modules])
+        self._idempotent: dict[str, tuple[str, dict[str, Any]]] = {}
+        self._ready_at: dict[str, float] = {}  # workpiece -> when its last call ended
+        self._version = 0
+        self.state: PlantState = initial_state(description)
+        ids = [m.id for m in description.modules]
+        self.owned: set[str] = set(owned) if owned is not None else set(ids)
+        for m in self.owned:
+            self.module(m)
+        self.peers = peers
+
+    # --- inspection --------------------------------------------------------------------
+
+    @property
+    def module_ids(self) -> list[str]:
+        return [m.id for m in self.description.modules]
+
+    def module(self, module_id: str) -> ModuleSpec:
+        mod = self.description.module(module_id)
+        if mod is None:
+            raise UnknownModuleError(
+                f"unknown module {module_id!r} (modules: {', '.join(self.module_ids)})")
+        return mod
+
+    def status(self, module_id: str) -> dict[str, Any]:
+        """Live operational data of one module (the body of ``GET /{module}/status``)."""
+        mod = self.module(module_id)
+        places = dict(self.state.places[mod.id])
+        wps = {wp: self.state.workpieces[wp].to_dict() for wp in places.values() if wp}
+        return {
+            "module": mod.id, "name": mod.name, "kind": mod.kind,
+            "busy": self._locks.busy(mod.id), "time_s": self.clock.now(),
+            "vars": copy.deepcopy(self.state.vars[mod.id]), "places": places,
+            "workpieces": wps,
+        }
+
+    def state_dump(self) -> dict[str, Any]:
+        """The whole state (``GET /state``): ``PlantState.to_dict()`` plus the clock."""
+        return {**self.state.to_dict(), "time_s": self.clock.now(),
+                "makespan_s": self.clock.makespan, "time_scale": str(self.clock.scale)}
+
+    def history(self, workpiece: str) -> list[Event]:
+        """Every event that involved the workpiece."""
+        return self.events.history(workpiece)
+
+    # --- administration ----------------------------------------------------------------
+
+    def reset(self, stock: list[WorkpieceSpec] | list[dict[str, Any]] | None = None) -> None:
+        """A fresh plant: initial state (optionally another stock), time zero, empty log."""
+        desc = self._initial_description
+        if stock is not None:
+            specs = [s if isinstance(s, WorkpieceSpec) else WorkpieceSpec.model_validate(s)
+                     for s in stock]
+            desc = desc.model_copy(update={"stock": specs})
+            check_references(desc, file="<reset stock>")
+        self.description = desc
+        self.state = initial_state(desc)
+        self.clock.reset()
+        self.events.clear()
+        self.faults.clear()
+        self._idempotent.clear()
+        self._ready_at.clear()
+        self._version += 1
+        self.events.append(time_s=0.0, module=None, kind="info",
+                           message=f"The plant {desc.name} was reset with "
+                                   f"{len(desc.stock)} workpiece(s) in stock.",
+                           data={"stock": [w.id for w in desc.stock]})
+
+    def set_state(self, state: PlantState) -> None:
+        """Replace the state (tests, benchmarks); it must satisfy the invariant."""
+        state.check_invariant()
+        self.state = state.copy()
+        self._version += 1
+
+    def inject_fault(self, spec: FaultSpec) -> Fault:
+        """Arm a fault on an existing functionality (404 kinds if it does not exist)."""
+        resolve(self.description, spec.module, spec.functionality)
+        fault = self.faults.add(spec)
+        self.events.append(
+            time_s=self.clock.now(), module=spec.module, kind="info",
+            functionality=spec.functionality,
+            message=f"Fault {fault.id} armed on {spec.module}.{spec.functionality}: "
+                    f"{spec.mode}" + (f" after {spec.after_s:g} s" if spec.mode == "timeout"
+                                      else ""),
+            data={"fault": fault.to_dict()})
+        return fault
+
+    def remove_fault(self, fault_id: str | None = None) -> int:
+        """Remove one fault (by id) or all of them; return how many were removed."""
+        if fault_id is None:
+            n = self.faults.clear()
+        else:
+            n = 1 if self.faults.remove(fault_id) is not None else 0
+        if n:
+            self.events.append(time_s=self.clock.now(), module=None, kind="info",
+                               message=f"{n} fault(s) cleared"
+                                       + (f" ({fault_id})" if fault_id else "") + ".")
+        return n
+
+    # --- calls -------------------------------------------------------------------------
+
+    async def call(self, module_id: str, name: str, params: dict[str, Any] | None = None,
+                   *, idempotency_key: str | None = None) -> dict[str, Any]:
+        """Carry out one functionality; return the result body or raise a PlantError."""
+        mod, func = resolve(self.description, module_id, name)
+        if mod.id not in self.owned:
+            raise UnknownModuleError(f"module {mod.id!r} is not simulated by this process "
+                                     f"(it owns: {', '.join(sorted(self.owned))})")
+        self._locks.ensure()
+        fingerprint = json.dumps([module_id, name, params or {}], sort_keys=True, default=str)
+        async with self._locks.module[mod.id]:
+            if idempotency_key is not None and idempotency_key in self._idempotent:
+                stored_fp, stored = self._idempotent[idempotency_key]
+                if stored_fp != fingerprint:
+                    raise ParameterError(
+                        f"Idempotency-Key {idempotency_key!r} was already used for another "
+                        "request", parameter="Idempotency-Key")
+                return {**stored, "replayed": True}
+            body = await self._execute(mod, func, params)
+            if idempotency_key is not None:
+                self._idempotent[idempotency_key] = (fingerprint, body)
+                while len(self._idempotent) > _IDEMPOTENCY_KEYS_KEPT:
+                    self._idempotent.pop(next(iter(self._idempotent)))  # the oldest
+            return body
+
+    def _check(self, mod: ModuleSpec, func: FunctionalitySpec,
+               params: dict[str, Any] | None) -> CallResult:
+        try:
+            return apply_call(self.description, self.state, mod.id, func.name, params)
+        except (ParameterError, PreconditionError) as exc:
+            shown = params or {}
+            self.events.append(
+                time_s=self.clock.module_time(mod.id), module=mod.id, kind="refused",
+                component=self._component(mod, func), functionality=func.name, params=shown,
+                workpieces=self._at_module(mod), message=refused_message(mod, func, shown,
+                                                                         str(exc)),
+                data={"error": type(exc).__name__})
+            if exc.state is None:
+                exc.state = self._module_state(mod.id)
+            raise
+
+    async def _execute(self, mod: ModuleSpec, func: FunctionalitySpec,
+                       params: dict[str, Any] | None) -> dict[str, Any]:
+        if self.peers is not None and reads_other_modules(func):
+            await self._refresh(mod, func, params)
+        async with self._locks.state:
+            result = self._check(mod, func, params)
+            version = self._version
+            diff = _diff(self.state, result.state)
+            involved = self._involved(mod, diff)
+            earliest = max([self._ready_at.get(w, 0.0) for w in involved]
+                           + [self.clock.module_time(m) for m in diff.touched_modules
+                              if m != mod.id] + [0.0])
+            fault = self.faults.strike(mod.id, func.name)
+        if fault is not None:
+            await self._fail(mod, func, result, fault, involved, earliest)
+        start, end = self.clock.reserve(mod.id, result.duration_s, earliest)
+        await self.clock.wait(result.duration_s)
+        async with self._locks.state:
+            if self._version != version:  # the plant changed while the call ran
+                result = self._check(mod, func, params)
+                diff = _diff(self.state, result.state)
+                involved = self._involved(mod, diff)
+            remote = sorted(m for m in diff.touched_modules if m not in self.owned)
+            if remote:
+                # held across the peers' answers: nothing here may change meanwhile
+                await self._hand_over(mod, func, result, remote, end)
+            result.state.check_invariant()
+            self.state = result.state
+            self._version += 1
+            for wp in involved:
+                self._ready_at[wp] = end
+            event = self._log_call(mod, func, result, diff, involved, end)
+        return {
+            "ok": True, "module": mod.id, "functionality": func.name,
+            "params": result.params, "started_s": start, "finished_s": end,
+            "duration_s": result.duration_s, "status": self.status(mod.id),
+            "events": [event.to_dict()], "replayed": False,
+        }
+
+    # --- distributed: peers ------------------------------------------------------------
+
+    async def _refresh(self, mod: ModuleSpec, func: FunctionalitySpec,
+                       params: dict[str, Any] | None) -> None:
+        """Bring the cached view of the peers' modules up to date before a call reads it."""
+        assert self.peers is not None
+        for module_id in self.peers.modules:
+            if module_id in self.owned:
+                continue
+            try:
+                body = await self.peers.fetch(module_id)
+            except FaultError as exc:
+                self.events.append(
+                    time_s=self.clock.module_time(mod.id), module=mod.id, kind="fault",
+                    component=self._component(mod, func), functionality=func.name,
+                    params=params or {}, message=fault_message(mod, func, params or {},
+                                                               str(exc)),
+                    data={"retryable": exc.retryable, "peer": module_id})
+                raise
+            async with self._locks.state:
+                merge_module(self.state, module_id, body, protected=self.owned)
+                self.state.check_invariant()
+                self._version += 1
+            self.clock.observe(module_id, float(body.get("time_s", 0.0)))
+
+    async def _hand_over(self, mod: ModuleSpec, func: FunctionalitySpec, result: CallResult,
+                         remote: list[str], end: float) -> None:
+        """Have the owners of ``remote`` modules apply this call's change of their places."""
+        if self.peers is None:
+            raise UnknownModuleError(f"{mod.id}.{func.name} changes {', '.join(remote)}, "
+                                     "which no peer of this process serves")
+        by = [self._status_of(result.state, m) for m in sorted(self.owned)]
+        for module_id in remote:
+            request = HandoverRequest(
+                module=module_id,
+                expect={"vars": self.state.vars[module_id],
+                        "places": self.state.places[module_id]},
+                places=result.state.places[module_id],
+                workpieces={w: result.state.workpieces[w].to_dict()
+                            for w in result.state.places[module_id].values() if w},
+                by=by, caller=mod.id, functionality=func.name, time_s=end)
+            try:
+                await self.peers.handover(module_id, request.model_dump())
+            except (PreconditionError, FaultError) as exc:
+                kind: EventKind = "refused" if isinstance(exc, PreconditionError) else "fault"
+                self.events.append(
+                    time_s=end, module=mod.id, kind=kind, component=self._component(mod, func),
+                    functionality=func.name, params=result.params,
+                    message=refused_message(mod, func, result.params, str(exc)),
+                    data={"peer": module_id})
+                if exc.state is None or isinstance(exc, PreconditionError):
+                    exc.state = self._module_state(mod.id)
+                raise
+
+    async def receive_handover(self, request: HandoverRequest) -> dict[str, Any]:
+        """The owner's side of a handover: check the caller's expectation, then apply."""
+        module_id = request.module
+        mod = self.module(module_id)
+        if module_id not in self.owned:
+            raise UnknownModuleError(f"module {module_id!r} is not simulated by this process")
+        self._locks.ensure()
+        async with self._locks.state:
+            current = {"vars": self.state.vars[module_id],
+                       "places": self.state.places[module_id]}
+            if current != request.expect:
+                raise PreconditionError(
+                    f"handover at {module_id} for {request.caller}.{request.functionality} "
+                    f"refused: {module_id} changed since it was looked at",
+                    state=copy.deepcopy(current))
+            new = self.state.copy()
+            before = self.state
+            body = {"places": request.places, "workpieces": request.workpieces}
+            skipped = merge_module(new, module_id, body, protected=self.owned)
+            if skipped:
+                raise PreconditionError(
+                    f"handover at {module_id} refused: {', '.join(skipped)} is held by "
+                    "another module of this process", state=copy.deepcopy(current))
+            for status in request.by:
+                if status.get("module") and status["module"] not in self.owned:
+                    merge_module(new, status["module"], status, protected=self.owned)
+            new.check_invariant()
+            diff = _diff(before, new)
+            self.state = new
+            self._version += 1
+            self.clock.reserve(module_id, 0.0, request.time_s)
+            wps = list(diff.moved)
+            for wp in wps:
+                self._ready_at[wp] = request.time_s
+            moved = diff.moved.get(wps[0]) if wps else None
+            self.events.append(
+                time_s=request.time_s, module=module_id, kind="info", workpieces=wps,
+                message=f"{module_title(mod)}: handover of {', '.join(wps) or 'nothing'} "
+                        f"for {request.caller}.{request.functionality}"
+                        + (f" ({moved[0]} -> {moved[1]})." if moved else "."),
+                data={"moved_from": moved[0] if moved else None,
+                      "moved_to": moved[1] if moved else None, "caller": request.caller})
+        return self.status(module_id)
+
+    def _status_of(self, state: PlantState, module_id: str) -> dict[str, Any]:
+        places = dict(state.places[module_id])
+        return {"module": module_id, "vars": copy.deepcopy(state.vars[module_id]),
+                "places": places,
+                "workpieces": {w: state.workpieces[w].to_dict() for w in places.values() if w}}
+
+    async def _fail(self, mod: ModuleSpec, func: FunctionalitySpec, result: CallResult,
+                    fault: Fault, involved: list[str], earliest: float) -> None:
+        """Let the fault strike: spend its time, log it, raise; the state stays as it was."""
+        spent = {"timeout": fault.spec.after_s, "misread": result.duration_s}.get(
+            fault.spec.mode, 0.0)
+        _, end = self.clock.reserve(mod.id, spent, earliest)
+        await self.clock.wait(spent)
+        reason = fault.reason
+        data: dict[str, Any] = {"fault": fault.id, "mode": fault.spec.mode, "duration_s": spent}
+        if fault.spec.mode == "timeout":
+            reason += f" after {spent:g} s"
+        if fault.spec.mode == "misread":
+            data["reading"] = "#~?%&" + "!" * (fault.hits % 3)
+            reason += f": reading {data['reading']!r} is implausible, the effect was not applied"
+        retryable = fault.retryable and func.retryable
+        data["retryable"] = retryable
+        self.events.append(
+            time_s=end, module=mod.id, kind="fault", component=self._component(mod, func),
+            functionality=func.name, params=result.params, workpieces=involved,
+            message=fault_message(mod, func, result.params, reason), data=data)
+        raise FaultError(f"{mod.id}.{func.name}: {reason}", retryable=retryable,
+                         state=self._module_state(mod.id))
+
+    # --- helpers -----------------------------------------------------------------------
+
+    def _module_state(self, module_id: str) -> dict[str, Any]:
+        return {"vars": copy.deepcopy(self.state.vars[module_id]),
+                "places": dict(self.state.places[module_id])}
+
+    @staticmethod
+    def _component(mod: ModuleSpec, func: FunctionalitySpec) -> str | None:
+        comp = mod.component_of(func.name)
+        return comp.id if comp else None
+
+    def _at_module(self, mod: ModuleSpec) -> list[str]:
+        """The workpiece at the module's working place, if any (as a list)."""
+        first = self.state.places[mod.id].get(mod.working_place)
+        return [first] if first else []
+
+    def _involved(self, mod: ModuleSpec, diff: _Diff) -> list[str]:
+        """The workpieces a call works on: those it moved or changed, else the one at the
+        module's working place (a robot's tray, a machine's fixture)."""
+        found = list(dict.fromkeys([*diff.moved, *diff.added_features, *diff.added_checks]))
+        return found or self._at_module(mod)
+
+    def _log_call(self, mod: ModuleSpec, func: FunctionalitySpec, result: CallResult,
+                  diff: _Diff, involved: list[str], end: float) -> Event:
+        wp = involved[0] if involved else None
+        moved = diff.moved.get(wp) if wp else None
+        data = {
+            "added_features": diff.added_features.get(wp, []) if wp else [],
+            "added_checks": diff.added_checks.get(wp, []) if wp else [],
+            "moved_from": moved[0] if moved else None,
+            "moved_to": moved[1] if moved else None,
+            "duration_s": result.duration_s,
+        }
+        return self.events.append(
+            time_s=end, module=mod.id, kind="call", component=self._component(mod, func),
+            functionality=func.name, params=result.params, workpieces=involved,
+            message=call_message(mod, func, result.params, data, wp), data=data)
