@@ -1,9 +1,100 @@
-"""CLI commands of the twin layer."""
+"""CLI commands of the twin layer: ``flexprod twin serve|export|show``."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from flexprod.cli.common import fail, print_json
+from flexprod.errors import FlexprodError
+
+__all__ = ["register", "twin_app"]
+
+twin_app = typer.Typer(name="twin", help="Digital twins: build, serve and export the plant's AAS.",
+                       no_args_is_help=True)
+
+PlantOpt = Annotated[Path | None, typer.Option("--plant", help="plant description file "
+                                               "(default: the reference plant)")]
+ControlOpt = Annotated[str, typer.Option("--control-url",
+                                         help="base URL of the plant's control services")]
+
+
+def _environment(plant: Path | None, control_url: str):  # type: ignore[no-untyped-def]
+    from flexprod.model import load_description
+    from flexprod.twin.builder import build_twin
+
+    return build_twin(load_description(plant), control_url)
+
+
+@twin_app.command()
+def serve(
+    plant: PlantOpt = None,
+    host: Annotated[str, typer.Option(help="interface to listen on")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="port (8081 as an Eclipse BaSyx environment)")] = 8081,
+    control_url: ControlOpt = "http://127.0.0.1:5010",
+    prefix: Annotated[str, typer.Option(help="path prefix of the API (default: none)")] = "",
+) -> None:
+    """Serve the plant's twin over the AAS HTTP/REST API v3.0."""
+    import uvicorn
+
+    from flexprod.twin.server import TwinStore, create_aas_app
+
+    try:
+        env = _environment(plant, control_url)
+    except FlexprodError as exc:
+        fail(exc)
+    app = create_aas_app(TwinStore(env), prefix=prefix)
+    uvicorn.run(app, host=host, port=port, log_level="warning")
+
+
+@twin_app.command("export")
+def export(
+    out: Annotated[Path, typer.Argument(help="the file to write")],
+    fmt: Annotated[str, typer.Option("--format", help="json, aasx or xml")] = "json",
+    plant: PlantOpt = None,
+    control_url: ControlOpt = "http://127.0.0.1:5010",
+) -> None:
+    """Write the plant's twin to an AAS file (JSON, AASX or XML)."""
+    from flexprod.twin.export import export_twin
+
+    if fmt not in ("json", "aasx", "xml"):
+        fail(f"unknown format {fmt!r} (json, aasx, xml)")
+    try:
+        env = _environment(plant, control_url)
+        export_twin(env, out, fmt)  # type: ignore[arg-type]
+    except FlexprodError as exc:
+        fail(exc)
+    typer.echo(f"wrote {len(env.shells)} shells, {len(env.submodels)} submodels to {out}")
+
+
+@twin_app.command()
+def show(
+    url: Annotated[str, typer.Argument(help="base URL of an AAS API v3 server")] =
+    "http://127.0.0.1:8081",
+    prefix: Annotated[str, typer.Option(help="path prefix of the API")] = "",
+) -> None:
+    """Read the plant from an AAS server and print what the agents see (JSON)."""
+    from flexprod.twin.client import TwinClient
+
+    try:
+        with TwinClient(url, prefix=prefix) as client:
+            twin = client.plant()
+    except FlexprodError as exc:
+        fail(exc)
+    print_json({
+        "plant": twin.description.id,
+        "aas_url": twin.aas_url,
+        "modules": {m.id: {"shell": twin.shell_ids.get(m.id), "status": twin.status_urls[m.id],
+                           "skills": [s.id for s in m.skills],
+                           "functionalities": {f.name: twin.url(m.id, f.name)
+                                               for f in m.functionalities}}
+                    for m in twin.description.modules},
+        "events_url": twin.events_url,
+    })
 
 
 def register(app: typer.Typer) -> None:
     """Add this layer's commands to the main app."""
+    app.add_typer(twin_app, name="twin")

@@ -1,0 +1,169 @@
+"""Read the plant from ANY AAS API v3.0 server: ours, or an Eclipse BaSyx AAS Environment.
+
+Only the standard endpoints are used (``/shells`` and ``/submodels`` with paging, and
+``/shells/{id}``, ``/submodels/{id}`` with base64url ids), so the client works the same
+against every conforming server. What it read is cached until :meth:`TwinClient.refresh`.
+
+    with TwinClient("http://127.0.0.1:8081") as client:
+        twin = client.plant()          # a TwinPlant: description, URLs, shell ids
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import TracebackType
+from typing import Any, TypeVar
+
+import httpx
+from basyx.aas import model
+from basyx.aas.adapter.json import StrictAASFromJsonDecoder
+
+from flexprod.errors import TwinConnectionError, TwinNotFoundError
+from flexprod.twin.ids import b64url_encode
+from flexprod.twin.reader import find_plant_shell, read_plant
+from flexprod.twin.view import TwinPlant
+
+__all__ = ["TwinClient"]
+
+T = TypeVar("T", bound=model.Identifiable)
+
+
+class TwinClient:
+    """A caching reader of the plant's twin from an AAS server at ``base_url`` + ``prefix``.
+
+    ``plant_id`` picks the plant if the server describes several; ``prefetch`` reads all
+    shells and submodels page by page (few requests) instead of one request per object.
+    """
+
+    def __init__(self, base_url: str, *, prefix: str = "", timeout: float = 10.0,
+                 transport: httpx.BaseTransport | None = None, plant_id: str | None = None,
+                 page_size: int = 100, prefetch: bool = True):
+        self.base_url = base_url.rstrip("/")
+        self.prefix = ("/" + prefix.strip("/")) if prefix.strip("/") else ""
+        self.aas_url = self.base_url + self.prefix
+        self.plant_id = plant_id
+        self.page_size = page_size
+        self.prefetch = prefetch
+        self._http = httpx.Client(base_url=self.aas_url, timeout=timeout, transport=transport)
+        self._shells: dict[str, model.AssetAdministrationShell] = {}
+        self._submodels: dict[str, model.Submodel] = {}
+        self._all_shells: list[model.AssetAdministrationShell] | None = None
+        self._plant: TwinPlant | None = None
+
+    # --- lifecycle -------------------------------------------------------------------------
+    def close(self) -> None:
+        self._http.close()
+
+    def __enter__(self) -> TwinClient:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    # --- the plant -------------------------------------------------------------------------
+    def plant(self, *, refresh: bool = False) -> TwinPlant:
+        """The plant as the twin describes it (cached; ``refresh=True`` reads again)."""
+        if refresh:
+            self.clear()
+        if self._plant is None:
+            shells = self.shells()
+            if self.prefetch:
+                for sm in self._list("/submodels", model.Submodel):
+                    self._submodels[str(sm.id)] = sm
+            plant_shell = find_plant_shell(shells, self.plant_id)
+            self._plant = read_plant(plant_shell, self.shell, self.submodel,
+                                     aas_url=self.aas_url)
+        return self._plant
+
+    def refresh(self) -> TwinPlant:
+        """Forget everything read and read the plant again (e.g. after a module was added)."""
+        return self.plant(refresh=True)
+
+    def clear(self) -> None:
+        """Forget the cache."""
+        self._shells.clear()
+        self._submodels.clear()
+        self._all_shells = None
+        self._plant = None
+
+    # --- objects ---------------------------------------------------------------------------
+    def shells(self) -> list[model.AssetAdministrationShell]:
+        """All shells on the server (every page)."""
+        if self._all_shells is None:
+            self._all_shells = self._list("/shells", model.AssetAdministrationShell)
+            for shell in self._all_shells:
+                self._shells[str(shell.id)] = shell
+        return list(self._all_shells)
+
+    def shell(self, shell_id: str) -> model.AssetAdministrationShell:
+        if shell_id not in self._shells:
+            self._shells[shell_id] = self._get_object(
+                f"/shells/{b64url_encode(shell_id)}", model.AssetAdministrationShell)
+        return self._shells[shell_id]
+
+    def submodel(self, submodel_id: str) -> model.Submodel:
+        if submodel_id not in self._submodels:
+            self._submodels[submodel_id] = self._get_object(
+                f"/submodels/{b64url_encode(submodel_id)}", model.Submodel)
+        return self._submodels[submodel_id]
+
+    # --- HTTP ------------------------------------------------------------------------------
+    @contextmanager
+    def _translate(self, what: str) -> Iterator[None]:
+        """httpx errors become TwinConnectionError (the adapter's one translation point)."""
+        try:
+            yield
+        except httpx.HTTPError as exc:
+            raise TwinConnectionError(f"AAS server {self.aas_url}: {what}: {exc}") from exc
+
+    def _get_json(self, path: str, params: dict[str, Any] | None = None) -> Any:
+        with self._translate(f"GET {path}"):
+            response = self._http.get(path, params=params)
+        if response.status_code == 404:
+            raise TwinNotFoundError(f"AAS server {self.aas_url}: GET {path}: not found")
+        if not response.is_success:
+            raise TwinConnectionError(
+                f"AAS server {self.aas_url}: GET {path}: HTTP {response.status_code} "
+                f"{response.text[:300]}")
+        try:
+            return response.json()
+        except ValueError as exc:
+            raise TwinConnectionError(
+                f"AAS server {self.aas_url}: GET {path}: not JSON") from exc
+
+    def _decode(self, data: Any, cls: type[T], where: str) -> T:
+        try:
+            obj = json.loads(json.dumps(data), cls=StrictAASFromJsonDecoder)
+        except (ValueError, TypeError, KeyError) as exc:
+            raise TwinConnectionError(f"{where}: not a valid AAS object: {exc}") from exc
+        if not isinstance(obj, cls):
+            raise TwinConnectionError(f"{where}: expected a {cls.__name__}, "
+                                      f"got {type(obj).__name__}")
+        return obj
+
+    def _get_object(self, path: str, cls: type[T]) -> T:
+        return self._decode(self._get_json(path), cls, f"GET {path}")
+
+    def _list(self, path: str, cls: type[T]) -> list[T]:
+        """Every item of a paged list endpoint."""
+        items: list[T] = []
+        cursor: str | None = None
+        seen: set[str] = set()
+        while True:
+            params: dict[str, Any] = {"limit": self.page_size}
+            if cursor is not None:
+                params["cursor"] = cursor
+            page = self._get_json(path, params)
+            if not isinstance(page, dict) or not isinstance(page.get("result"), list):
+                raise TwinConnectionError(f"GET {path}: not a paged result")
+            items.extend(self._decode(d, cls, f"GET {path}") for d in page["result"])
+            meta = page.get("paging_metadata") or {}
+            cursor = meta.get("cursor") if isinstance(meta, dict) else None
+            if not cursor:
+                return items
+            if cursor in seen:
+                raise TwinConnectionError(f"GET {path}: the server repeats cursor {cursor!r}")
+            seen.add(cursor)
