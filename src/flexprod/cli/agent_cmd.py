@@ -1,9 +1,157 @@
-"""CLI commands of the agent layer."""
+"""CLI commands of the agent layer: ``flexprod prompt manager|operator`` and ``flexprod plan``.
+
+Offline (the default) they work on the reference plant (or ``--plant FILE``) through
+``twin_from_description`` and its initial stock; with ``--aas URL`` they read the twin from an
+AAS server and the live state from the status services the twin names.
+"""
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+from typing import Annotated, Any
+
 import typer
+
+from flexprod.cli.common import EXIT_REFUSED, console, fail, print_json
+from flexprod.errors import FlexprodError
+
+__all__ = ["prompt_app", "register"]
+
+prompt_app = typer.Typer(name="prompt", no_args_is_help=True,
+                         help="Print the prompt an agent would send (paste it into any "
+                         "chat model).")
+
+PlantOpt = Annotated[Path | None, typer.Option("--plant", help="plant description file "
+                                               "(default: the reference plant)")]
+AasOpt = Annotated[str | None, typer.Option("--aas", help="read the twin from this AAS server "
+                                            "and the live state from the plant")]
+ControlOpt = Annotated[str, typer.Option("--control-url", help="control-service base URL of an "
+                                         "offline twin")]
+
+
+def _load(plant: Path | None, aas: str | None, control_url: str) -> tuple[Any, Any]:
+    """(TwinPlant, PlantState) offline from a description, or live from an AAS server."""
+    if aas is not None:
+        import httpx
+
+        from flexprod.twin.client import TwinClient
+        from flexprod.twin.live import fetch_state
+
+        with TwinClient(aas) as reader:
+            twin = reader.plant()
+        with httpx.Client(timeout=10.0) as client:
+            return twin, fetch_state(twin, client)
+    from flexprod.model import initial_state, load_description
+    from flexprod.twin.view import twin_from_description
+
+    desc = load_description(plant)
+    return twin_from_description(desc, control_url), initial_state(desc)
+
+
+@prompt_app.command("manager")
+def prompt_manager(
+    task: Annotated[str, typer.Argument(help="the task")] = "produce a steel sheet with a hole",
+    plant: PlantOpt = None, aas: AasOpt = None,
+    control_url: ControlOpt = "http://127.0.0.1:5010",
+) -> None:
+    """Print the manager agent's prompt for a task (paper Table 2)."""
+    from flexprod.agents.prompts import manager_prompt
+
+    try:
+        twin, state = _load(plant, aas, control_url)
+        typer.echo(manager_prompt(twin, task, state))
+    except FlexprodError as exc:
+        fail(exc)
+
+
+@prompt_app.command("operator")
+def prompt_operator(
+    module: Annotated[str, typer.Argument(help="module id, e.g. robotino_7")],
+    skill: Annotated[str | None, typer.Argument(help="skill id (default: its first)")] = None,
+    param: Annotated[list[str] | None, typer.Option("--param", "-p",
+                                                    help="skill parameter NAME=VALUE")] = None,
+    plant: PlantOpt = None, aas: AasOpt = None,
+    control_url: ControlOpt = "http://127.0.0.1:5010",
+) -> None:
+    """Print an operator agent's prompt for a skill of a module (paper Table 3)."""
+    from flexprod.agents.prompts import default_request, operator_prompt
+    from flexprod.agents.types import SkillStep
+
+    try:
+        twin, state = _load(plant, aas, control_url)
+        mod = twin.description.module(module)
+        if mod is None:
+            fail(f"unknown module {module!r} (modules: "
+                 f"{', '.join(m.id for m in twin.description.modules)})")
+        if not mod.skills:
+            fail(f"module {module} has no skills")
+        skill_id = skill or mod.skills[0].id
+        if mod.skill(skill_id) is None:
+            fail(f"module {module} has no skill {skill_id!r} "
+                 f"(skills: {', '.join(s.id for s in mod.skills)})")
+        params: dict[str, Any] = {}
+        example = default_request(twin, module, skill_id)
+        if example is not None:
+            params.update(example[0].params)
+            if aas is None:
+                state = example[1]
+        for item in param or []:
+            key, sep, value = item.partition("=")
+            if not sep:
+                fail(f"--param needs NAME=VALUE, got {item!r}")
+            params[key.strip()] = value.strip()
+        typer.echo(operator_prompt(twin, SkillStep(skill=skill_id, module=module,
+                                                   params=params), state))
+    except FlexprodError as exc:
+        fail(exc)
+
+
+def plan_command(
+    task: Annotated[str, typer.Argument(help="the task in words")],
+    agent: Annotated[str | None, typer.Option("--agent", help="planner | openai:MODEL | "
+                                              "llamacpp:PATH.gguf (default: $FLEXPROD_AGENT "
+                                              "or planner)")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+    rounds: Annotated[int, typer.Option("--rounds", help="repair rounds for LLM agents")] = 3,
+    plant: PlantOpt = None, aas: AasOpt = None,
+    control_url: ControlOpt = "http://127.0.0.1:5010",
+) -> None:
+    """Plan a task: the verified process plan (exit 0), or the refusal (exit 2)."""
+    from rich.table import Table
+
+    from flexprod.agents.manager import plan
+
+    try:
+        twin, state = _load(plant, aas, control_url)
+        result = plan(task, twin, state, agent or os.environ.get("FLEXPROD_AGENT"),
+                      max_rounds=rounds)
+    except FlexprodError as exc:
+        fail(exc)
+    if as_json:
+        print_json({"outcome": result.outcome,
+                    "steps": [{"skill": s.skill, "module": s.module, "params": s.params}
+                              for s in result.steps],
+                    "reason": result.reason, "rounds": result.rounds,
+                    "backend": result.backend})
+    elif result.outcome == "planned":
+        table = Table(title=f"{task}  [dim](workpiece {result.workpiece}, "
+                      f"{len(result.steps)} steps, {result.backend}, "
+                      f"{result.rounds} round(s))[/]")
+        table.add_column("#", justify="right")
+        table.add_column("skill")
+        table.add_column("module")
+        table.add_column("explanation")
+        for i, s in enumerate(result.steps, start=1):
+            table.add_row(str(i), s.skill, s.module, s.explanation)
+        console.print(table)
+    else:
+        console.print(f"[bold yellow]refused:[/] {result.reason}", highlight=False)
+    if result.outcome != "planned":
+        raise typer.Exit(EXIT_REFUSED)
 
 
 def register(app: typer.Typer) -> None:
     """Add this layer's commands to the main app."""
+    app.add_typer(prompt_app, name="prompt")
+    app.command("plan")(plan_command)

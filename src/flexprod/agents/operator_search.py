@@ -1,0 +1,262 @@
+"""The built-in operator: the module's functionality calls that realise a skill, by search.
+
+A breadth-first search over the plant state, whose moves are the functionalities listed in the
+skill's ``realised_by`` with candidate parameter values, applied with the shared semantics
+(:func:`flexprod.model.semantics.apply_call`: exactly what the plant enforces). The goal comes
+from the skill's kind (docs/architecture.md):
+
+- ``retrieve`` (``workpiece``): the workpiece is at the module's working place;
+- ``store`` (``workpiece``): it is in one of the module's other places;
+- ``transport`` (``from``, ``to``): the workpiece that was at ``from``'s working place is at
+  ``to``'s working place;
+- ``ship`` (``from``): the workpiece is outside the production area;
+- ``check`` / ``process``: the workpiece at the working place has the skill's checks/features
+  and the module's handover condition holds again.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+from flexprod.agents.types import FunctionalityCall, SkillStep
+from flexprod.errors import AgentError, PlanRefused, PlantError
+from flexprod.model.description import (
+    FunctionalitySpec,
+    ModuleSpec,
+    ParameterSpec,
+    PlantDescription,
+)
+from flexprod.model.expressions import PlaceRef
+from flexprod.model.semantics import apply_call, handover_ready
+from flexprod.model.state import PlantState
+from flexprod.twin.view import TwinPlant
+
+__all__ = ["call_description", "describe_goal", "goal_test", "search_calls", "workpiece_of"]
+
+_MAX_NODES = 20000
+
+
+def workpiece_of(plant: PlantDescription, state: PlantState, step: SkillStep) -> str | None:
+    """The workpiece a skill step is about: its ``workpiece`` param, or what sits at ``from``,
+    or what sits at the module's working place."""
+    if "workpiece" in step.params and step.params["workpiece"]:
+        return str(step.params["workpiece"])
+    src = step.params.get("from")
+    mod = plant.module(str(src)) if src else plant.module(step.module)
+    if mod is None:
+        return None
+    return state.places.get(mod.id, {}).get(mod.working_place)
+
+
+def goal_test(plant: PlantDescription, state: PlantState,
+              step: SkillStep) -> Callable[[PlantState], bool]:
+    """A predicate on states: has the skill step been carried out? (see the module doc)"""
+    mod = plant.module(step.module)
+    if mod is None:
+        raise AgentError(f"unknown module {step.module!r}")
+    skill = mod.skill(step.skill)
+    if skill is None:
+        raise AgentError(f"module {step.module} has no skill {step.skill!r}")
+    wp_id = workpiece_of(plant, state, step)
+    if wp_id is None:
+        raise PlanRefused(f"{step.skill} on {step.module}: there is no workpiece to work on")
+    kind = skill.kind
+    if kind == "retrieve":
+        where = PlaceRef(mod.id, mod.working_place)
+        return lambda s: s.location(wp_id) == where
+    if kind == "store":
+        slots = {PlaceRef(mod.id, p.name) for p in mod.places[1:]}
+        return lambda s: s.location(wp_id) in slots
+    if kind == "transport":
+        dest = plant.module(str(step.params.get("to")))
+        if dest is None:
+            raise PlanRefused(f"{step.skill}: unknown destination {step.params.get('to')!r}")
+        where = PlaceRef(dest.id, dest.working_place)
+        return lambda s: s.location(wp_id) == where
+    if kind == "ship":
+        return lambda s: wp_id in s.outside
+    feats, checks = set(skill.adds_features), set(skill.adds_checks)
+    where = PlaceRef(mod.id, mod.working_place)
+
+    def done(s: PlantState) -> bool:
+        if s.location(wp_id) != where:
+            return False
+        wp = s.workpieces[wp_id]
+        return (feats <= set(wp.features) and checks <= set(wp.checks)
+                and handover_ready(plant, s, mod.id))
+
+    return done
+
+
+def describe_goal(plant: PlantDescription, step: SkillStep) -> str:
+    """The goal of a skill step in plain words (for prompts and violation messages)."""
+    mod = plant.module(step.module)
+    skill = mod.skill(step.skill) if mod else None
+    if mod is None or skill is None:
+        return f"{step.skill} on {step.module}"
+
+    def name(mid: object) -> str:
+        other = plant.module(str(mid))
+        return other.name if other is not None else str(mid)
+
+    if skill.kind == "transport":
+        return (f"the workpiece at the {name(step.params.get('from'))} is at the "
+                f"{name(step.params.get('to'))}")
+    if skill.kind == "ship":
+        return "the workpiece has left the production area"
+    if skill.kind == "retrieve":
+        return (f"workpiece {step.params.get('workpiece')} is at the {mod.name}'s "
+                f"{mod.working_place}")
+    if skill.kind == "store":
+        return f"workpiece {step.params.get('workpiece')} is stored in a slot of the {mod.name}"
+    added = ", ".join(skill.adds_features + skill.adds_checks)
+    return f"the workpiece at the {mod.name} is {added} and ready for handover"
+
+
+def _values(par: ParameterSpec, plant: PlantDescription, hints: list[str] | None) -> list[Any]:
+    """Candidate values of one parameter, the most likely first; module parameters are
+    restricted to ``hints`` (the modules the step names) unless ``hints`` is None."""
+    if par.type == "module":
+        ids = [m.id for m in plant.modules]
+        if hints is not None:
+            return [h for h in hints if h in ids]
+        return ids
+    if par.enum:
+        first = [par.default] if par.default in par.enum else []
+        return first + [v for v in par.enum if v not in first]
+    if par.default is not None:
+        return [par.default]
+    if not par.required:
+        return [None]
+    if par.type in ("int", "float") and par.minimum is not None:
+        return [int(par.minimum) if par.type == "int" else par.minimum]
+    if par.type == "bool":
+        return [False, True]
+    return []
+
+
+def _param_sets(func: FunctionalitySpec, plant: PlantDescription,
+                hints: list[str] | None) -> list[dict[str, Any]]:
+    names = [p.name for p in func.parameters]
+    choices = [_values(p, plant, hints) for p in func.parameters]
+    out = []
+    for combo in itertools.product(*choices):
+        out.append({n: v for n, v in zip(names, combo, strict=True) if v is not None})
+    return out
+
+
+_Key = tuple[Any, ...]
+
+
+def _key(state: PlantState, module_id: str, wp_id: str) -> _Key:
+    """What a module's own calls can change: its variables, the places, the workpiece."""
+    wp = state.workpieces.get(wp_id)
+    own = state.vars.get(module_id, {})
+    return (tuple((k, repr(v)) for k, v in own.items()),
+            tuple(tuple(p.values()) for p in state.places.values()), tuple(state.outside),
+            tuple(sorted(wp.features)) if wp else (), tuple(sorted(wp.checks)) if wp else ())
+
+
+def call_description(plant: PlantDescription, mod: ModuleSpec, func: FunctionalitySpec,
+                     params: dict[str, Any]) -> str:
+    """A one-line description of a call, naming the modules its parameters refer to."""
+    text = func.description[:1].upper() + func.description[1:]
+    extras = []
+    for par in func.parameters:
+        if par.name not in params or params[par.name] is None:
+            continue
+        value = params[par.name]
+        if par.type == "module" and plant.module(str(value)) is not None:
+            extras.append(f"{par.name}: the {plant.module(str(value)).name}")  # type: ignore[union-attr]
+        elif par.default is None or value != par.default:
+            extras.append(f"{par.name}: {value}")
+    return text + (f" ({', '.join(extras)})" if extras else "")
+
+
+def search_calls(twin: TwinPlant, state: PlantState, step: SkillStep) -> list[FunctionalityCall]:
+    """The fewest calls of the module's functionalities that reach the skill's goal.
+
+    Raises :class:`PlanRefused` if no sequence of at most the search budget reaches it.
+    """
+    plant = twin.description
+    mod = plant.module(step.module)
+    if mod is None:
+        raise PlanRefused(f"unknown module {step.module!r}")
+    skill = mod.skill(step.skill)
+    if skill is None:
+        raise PlanRefused(f"module {step.module} has no skill {step.skill!r}")
+    goal = goal_test(plant, state, step)
+    wp_id = workpiece_of(plant, state, step) or ""
+    hints = [str(v) for k, v in step.params.items()
+             if plant.module(str(v)) is not None] or [mod.id]
+    funcs = [f for name in dict.fromkeys(skill.realised_by)
+             if (f := mod.functionality(name)) is not None]
+    chain = None
+    for restrict in (hints, None):  # the modules the step names first, then any module
+        moves = [(f, p) for f in funcs for p in _param_sets(f, plant, restrict)]
+        chain = _bfs(plant, state, mod, moves, goal, wp_id,
+                     _MAX_NODES if restrict is not None else _MAX_NODES // 10)
+        if chain is not None or not any(p.type == "module" for f in funcs
+                                        for p in f.parameters):
+            break
+    if chain is None:
+        raise PlanRefused(f"{step.skill} on {step.module}: no sequence of "
+                          f"{', '.join(f.name for f in funcs)} reaches the goal "
+                          f"({describe_goal(plant, step)}) from the current state")
+    calls = []
+    for i, (func, params) in enumerate(chain, start=1):
+        url = twin.url(mod.id, func.name)
+        if url is None:
+            raise PlanRefused(f"the twin holds no URL for {mod.id}.{func.name}")
+        shown = {p.name: params[p.name] for p in func.parameters
+                 if params.get(p.name) is not None}
+        calls.append(FunctionalityCall(step=i, description=call_description(plant, mod, func,
+                                                                             shown),
+                                       action=func.name, params=shown, url=url))
+    return calls
+
+
+def _bfs(plant: PlantDescription, state: PlantState, mod: ModuleSpec,
+         moves: list[tuple[FunctionalitySpec, dict[str, Any]]],
+         goal: Callable[[PlantState], bool], wp_id: str, max_nodes: int = _MAX_NODES
+         ) -> list[tuple[FunctionalitySpec, dict[str, Any]]] | None:
+    """Breadth-first search for the fewest calls reaching the goal."""
+    def others(st: PlantState) -> list[tuple[str, str, str]]:
+        return [(m, p, h) for m, places in st.places.items() for p, h in places.items()
+                if h is not None and h != wp_id]
+
+    fixed = others(state)  # an operator never moves another workpiece out of its way
+    start_key = _key(state, mod.id, wp_id)
+    parents: dict[_Key, tuple[_Key, FunctionalitySpec, dict[str, Any]] | None] = {start_key: None}
+    states = {start_key: state}
+    queue = deque([start_key])
+    found: _Key | None = start_key if goal(state) else None
+    while queue and found is None and len(parents) < max_nodes:
+        key = queue.popleft()
+        cur = states.pop(key)
+        for func, params in moves:
+            try:
+                res = apply_call(plant, cur, mod.id, func.name, params)
+            except PlantError:
+                continue
+            nkey = _key(res.state, mod.id, wp_id)
+            if nkey in parents or others(res.state) != fixed:
+                continue
+            parents[nkey] = (key, func, res.params)
+            if goal(res.state):
+                found = nkey
+                break
+            states[nkey] = res.state
+            queue.append(nkey)
+    if found is None:
+        return None
+    chain: list[tuple[FunctionalitySpec, dict[str, Any]]] = []
+    k: _Key = found
+    while (link := parents[k]) is not None:
+        k, func, params = link
+        chain.append((func, params))
+    chain.reverse()
+    return chain

@@ -1,0 +1,345 @@
+"""The verifier: nothing reaches the plant unless it passes these checks against the twin.
+
+Every plan, from any backend, is checked here before anything runs, and every violation is
+said in plain words (they go back to an LLM in a repair prompt, and to the user on refusal).
+
+Process plans (:func:`verify_process`): skills exist on the named modules; parameters are
+valid; the workpiece is in stock and fits the task; step by step from the current state the
+workpiece is where the step needs it (transports chain ``from``/``to`` correctly); the twin's
+process rules hold (``starts_with``, ``ends_with``, ``transport_between_modules``,
+``check_before_processing`` with its ``when`` on the initial workpiece,
+``check_after_processing``, ``order``, ``only_necessary``); material limits hold; and the final
+features are the ones the task asks for.
+
+Operator plans (:func:`verify_operator`): every functionality exists on the module, every URL
+is exactly the one the twin holds for it, parameters are valid, preconditions hold call by call
+(simulated with :func:`flexprod.model.semantics.apply_call`, what the plant enforces), and the
+skill's goal is reached.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from flexprod.agents.operator_search import describe_goal, goal_test
+from flexprod.agents.planner import material_limit_reason, rule_applies, stock, target_candidates
+from flexprod.agents.task import TaskRequest
+from flexprod.agents.types import FunctionalityCall, SkillStep
+from flexprod.errors import AgentError, ExpressionError, ParameterError, PlantError
+from flexprod.model.description import PlantDescription, RuleSpec
+from flexprod.model.semantics import (
+    apply_call,
+    failed_preconditions,
+    skill_applicable,
+    validate_params,
+)
+from flexprod.model.state import PlantState, WorkpieceState
+from flexprod.twin.view import TwinPlant
+
+__all__ = ["verify_operator", "verify_process"]
+
+
+def _rule(plant: PlantDescription, kind: str) -> list[RuleSpec]:
+    return [r for r in plant.rules if r.kind == kind]
+
+
+def _label(rule: RuleSpec) -> str:
+    return f"{rule.id} ({' '.join(rule.text.split())})"
+
+
+def _features_text(features: set[str] | frozenset[str]) -> str:
+    return ", ".join(sorted(features)) or "no features"
+
+
+def verify_process(twin: TwinPlant, state: PlantState, steps: list[SkillStep], *,
+                   request: TaskRequest | None = None, minimal: int | None = None,
+                   deep: bool = False) -> list[str]:
+    """The violations of a process plan (``[]`` if it is valid); see the module doc.
+
+    With ``deep`` each step is also realised by the built-in operator from the state the
+    previous steps leave, call by call: a step the plant could not carry out now (a full
+    storage, an occupied module) is a violation too.
+    """
+    plant = twin.description
+    out: list[str] = []
+    if not steps:
+        return ["the plan has no steps"]
+    # -- static: modules, skills, parameters
+    kinds: list[str | None] = []
+    for i, step in enumerate(steps, start=1):
+        mod = plant.module(step.module)
+        if mod is None:
+            out.append(f"step {i} ({step.skill}): there is no module {step.module!r} "
+                       f"(modules: {', '.join(m.id for m in plant.modules)})")
+            kinds.append(None)
+            continue
+        skill = mod.skill(step.skill)
+        if skill is None:
+            owners = [m.id for m in plant.modules if m.skill(step.skill)]
+            where = f"; {step.skill} is a skill of {', '.join(owners)}" if owners else \
+                f"; no module has a skill {step.skill}"
+            out.append(f"step {i}: the {mod.name} ({mod.id}) has no skill {step.skill} "
+                       f"(its skills: {', '.join(s.id for s in mod.skills) or 'none'}){where}")
+            kinds.append(None)
+            continue
+        kinds.append(skill.kind)
+        try:
+            validate_params(skill, step.params, plant)
+        except ParameterError as exc:
+            out.append(f"step {i} ({step.skill} on {step.module}): {exc}")
+    if out:
+        return out
+    # -- the workpiece
+    wp_id = steps[0].params.get("workpiece")
+    home = None
+    for wp, mod in stock(plant, state):
+        if wp.id == wp_id:
+            home = mod
+    if wp_id is None or wp_id not in state.workpieces:
+        return out + [f"step 1 ({steps[0].skill}): names no workpiece that exists "
+                      f"(got {wp_id!r})"]
+    initial = state.workpieces[str(wp_id)]
+    loc_ref = state.location(initial.id)
+    if home is None:
+        where = f"{loc_ref.module}/{loc_ref.place}" if loc_ref else "nowhere"
+        out.append(f"workpiece {initial.id} is not in stock in a storage (it is at {where})")
+    if request is not None:
+        out.extend(_fits_request(plant, initial, request))
+    # -- rules on the shape of the plan
+    for rule in _rule(plant, "starts_with"):
+        if kinds[0] not in rule.params["kinds"]:
+            out.append(f"{_label(rule)}: the plan starts with {steps[0].skill}")
+    for rule in _rule(plant, "ends_with"):
+        if kinds[-1] not in rule.params["kinds"]:
+            out.append(f"{_label(rule)}: the plan ends with {steps[-1].skill}")
+    if request is not None:
+        if request.ship and kinds[-1] != "ship":
+            out.append("the task asks to send the product out, but the plan does not end by "
+                       "leaving the production area")
+        if not request.ship and kinds[-1] == "ship":
+            out.append("the plan ships the product out, but the task does not ask for that")
+    out.extend(_walk(twin, state, steps, kinds, initial, request))
+    if not out and minimal is not None and len(steps) > minimal:
+        label = "; ".join(_label(r) for r in _rule(plant, "only_necessary")) or "only necessary"
+        out.append(f"{label}: the plan has {len(steps)} steps, but the task needs only "
+                   f"{minimal}")
+    if not out and deep:
+        out.extend(_realisable(twin, state, steps))
+    return out
+
+
+def _realisable(twin: TwinPlant, state: PlantState, steps: list[SkillStep]) -> list[str]:
+    """Realise every step with the built-in operator and apply its calls."""
+    from flexprod.agents.operator_search import search_calls
+
+    cur = state
+    for i, step in enumerate(steps, start=1):
+        try:
+            calls = search_calls(twin, cur, step)
+            for call in calls:
+                cur = apply_call(twin.description, cur, step.module, call.action,
+                                 call.params).state
+        except (AgentError, PlantError) as exc:
+            return [f"step {i} ({step.skill} on {step.module}) cannot be carried out from the "
+                    f"current state: {exc}"]
+    return []
+
+
+def _fits_request(plant: PlantDescription, wp: WorkpieceState, req: TaskRequest) -> list[str]:
+    out = []
+    if req.material is None and req.unknown_material is not None:
+        out.append(f"the task asks for {req.unknown_material}, which is not a material of this "
+                   f"plant (materials: {', '.join(plant.material_names)})")
+    if req.material is not None and wp.material != req.material:
+        out.append(f"the task asks for {req.material}, but workpiece {wp.id} is {wp.material}")
+    if req.returned and not wp.returned:
+        out.append(f"the task is about a returned product, but workpiece {wp.id} is not one")
+    if not req.returned and wp.returned:
+        out.append(f"workpiece {wp.id} is a returned product; the task asks for new material")
+    return out
+
+
+def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: list[str | None],
+          initial: WorkpieceState, req: TaskRequest | None) -> list[str]:
+    """Follow the workpiece step by step and check location, rules and limits."""
+    plant = twin.description
+    out: list[str] = []
+    ref = state.location(initial.id)
+    loc = ref.module if ref else None
+    features, checks = set(initial.features), set(initial.checks)
+    fresh: set[str] = set()
+    processed = False
+    before = [r for r in _rule(plant, "check_before_processing") if _when(r, initial)]
+    after = _rule(plant, "check_after_processing")
+    orders = _rule(plant, "order")
+    r2 = _rule(plant, "transport_between_modules")
+    r2_label = f"{_label(r2[0])}: " if r2 else ""
+    prev_kind: str | None = None
+    ended_at: int | None = None
+    for i, (step, kind) in enumerate(zip(steps, kinds, strict=True), start=1):
+        mod = plant.module(step.module)
+        assert mod is not None
+        skill = mod.skill(step.skill)
+        assert skill is not None
+        tag = f"step {i} ({step.skill} on {step.module})"
+        if ended_at is not None:
+            out.append(f"{tag}: comes after the process ended with step {ended_at}")
+            break
+        wp = WorkpieceState(initial.id, initial.material, initial.shape, sorted(features),
+                            sorted(checks), initial.returned)
+        if kind == "retrieve":
+            if i != 1:
+                out.append(f"{tag}: a workpiece can only be retrieved at the start")
+            elif loc != mod.id:
+                out.append(f"{tag}: workpiece {initial.id} is not in the {mod.name}")
+            loc = mod.id
+        elif kind == "transport":
+            src, dst = step.params.get("from"), step.params.get("to")
+            if prev_kind == "transport":
+                out.append(f"{tag}: a transport right after a transport is unnecessary")
+            if src != loc:
+                out.append(f"{tag}: takes the workpiece from {src}, but it is at {loc}")
+            dmod = plant.module(str(dst))
+            if dst == src:
+                out.append(f"{tag}: transports from {src} to the same module")
+            elif dmod is not None and all(s.kind in ("transport", "ship") for s in dmod.skills):
+                out.append(f"{tag}: the destination {dst} is not a production module")
+            loc = str(dst)
+        elif kind == "ship":
+            src = step.params.get("from")
+            if src != loc:
+                out.append(f"{tag}: takes the product from {src}, but it is at {loc}")
+            ended_at = i
+        else:
+            if loc != mod.id:
+                out.append(f"{r2_label}{tag}: the workpiece is at {loc}; a transport from "
+                           f"{loc} to {mod.id} is needed before this step")
+                loc = mod.id
+            failed = skill_applicable(skill, wp)
+            if failed:
+                out.append(f"{tag}: cannot be applied to {initial.id}: {'; '.join(failed)}")
+            limit = material_limit_reason(mod, skill, initial.material)
+            if limit is not None:
+                out.append(f"{tag}: {limit}")
+            if kind == "store":
+                ended_at = i
+            elif kind == "process":
+                adds = set(skill.adds_features)
+                if adds <= features:
+                    out.append(f"{tag}: adds nothing: the workpiece is already "
+                               f"{_features_text(adds)}")
+                for rule in before:
+                    check = str(rule.params["check"])
+                    if check not in checks:
+                        out.append(f"{_label(rule)}: {tag} processes {initial.id} before the "
+                                   f"check {check}")
+                added = features - set(initial.features)
+                for rule in orders:
+                    first, then = set(rule.params["first"]), set(rule.params["then"])
+                    if adds & first and added & then:
+                        out.append(f"{_label(rule)}: {tag} adds {_features_text(adds & first)} "
+                                   f"after {_features_text(added & then)}")
+                features |= adds
+                fresh = set()
+                processed = True
+            elif kind == "check":
+                adds = set(skill.adds_checks)
+                wanted = {str(r.params["check"]) for r in after} | {
+                    str(r.params["check"]) for r in before}
+                if req is not None:
+                    wanted |= {c for sid in req.check_skills
+                               for m in plant.modules if (s := m.skill(sid)) for c in s.adds_checks}
+                if adds <= checks and adds <= fresh:
+                    out.append(f"{tag}: adds nothing: the check was already passed")
+                elif not adds & wanted and not (processed and adds & {
+                        str(r.params["check"]) for r in after}):
+                    out.append(f"{tag}: the check {_features_text(adds)} is not needed "
+                               "by the task or the rules")
+                checks |= adds
+                fresh |= adds
+        prev_kind = kind
+    if processed:
+        for rule in after:
+            check = str(rule.params["check"])
+            if check not in fresh:
+                out.append(f"{_label(rule)}: the workpiece does not pass {check} after its last "
+                           "processing step")
+    if req is not None:
+        cands = target_candidates(plant, req, frozenset(initial.features))
+        if cands and frozenset(features) not in cands:
+            want = " or ".join(_features_text(c) for c in cands if len(c) == len(cands[0]))
+            out.append(f"the product would be {_features_text(features)}, but the task asks "
+                       f"for {want}")
+        for sid in req.check_skills:
+            for m in plant.modules:
+                s = m.skill(sid)
+                if s is not None and not set(s.adds_checks) <= checks:
+                    out.append(f"the task asks for {s.name} ({sid}), which the plan lacks")
+                    break
+    return out
+
+
+def _when(rule: RuleSpec, wp: WorkpieceState) -> bool:
+    try:
+        return rule_applies(rule, wp)
+    except ExpressionError:
+        return True
+
+
+def verify_operator(twin: TwinPlant, state: PlantState, step: SkillStep,
+                    calls: list[FunctionalityCall]) -> list[str]:
+    """The violations of an operator plan for one skill step (``[]`` if it is valid)."""
+    plant = twin.description
+    mod = plant.module(step.module)
+    if mod is None:
+        return [f"there is no module {step.module!r}"]
+    skill = mod.skill(step.skill)
+    if skill is None:
+        return [f"the {mod.name} has no skill {step.skill}"]
+    if not calls:
+        return ["the plan has no calls"]
+    out: list[str] = []
+    allowed = twin.allowed_urls
+    for call in calls:
+        tag = f"call {call.step} ({call.action})"
+        func = mod.functionality(call.action)
+        if func is None:
+            out.append(f"{tag}: the {mod.name} has no functionality {call.action!r} (it has: "
+                       f"{', '.join(f.name for f in mod.functionalities)})")
+        expected = twin.url(mod.id, call.action)
+        if call.url != expected:
+            if call.url in allowed:
+                out.append(f"{tag}: the URL \"{call.url}\" belongs to another functionality; "
+                           f"the digital twin holds \"{expected}\" for {call.action}")
+            else:
+                out.append(f"{tag}: the URL \"{call.url}\" is not a URL the digital twin holds"
+                           + (f"; use \"{expected}\"" if expected else ""))
+        if func is not None and call.action not in skill.realised_by:
+            out.append(f"{tag}: {call.action} is not one of the functionalities that realise "
+                       f"{skill.id} ({', '.join(dict.fromkeys(skill.realised_by))})")
+    if out:
+        return out
+    try:
+        goal = goal_test(plant, state, step)
+    except AgentError as exc:
+        return [str(exc)]
+    cur = state
+    for call in calls:
+        tag = f"call {call.step} ({call.action})"
+        func = mod.functionality(call.action)
+        assert func is not None
+        try:
+            params: dict[str, Any] = validate_params(func, call.params, plant)
+        except ParameterError as exc:
+            return out + [f"{tag}: {exc}"]
+        failed = failed_preconditions(plant, cur, mod.id, call.action, params)
+        if failed:
+            return out + [f"{tag}: precondition not met: {'; '.join(failed)}"]
+        try:
+            cur = apply_call(plant, cur, mod.id, call.action, params).state
+        except PlantError as exc:
+            return out + [f"{tag}: {exc}"]
+    if not goal(cur):
+        out.append(f"after the last call the skill is not done: {describe_goal(plant, step)} "
+                   "does not hold")
+    return out
