@@ -56,7 +56,17 @@ class PlantState:
     workpieces: dict[str, WorkpieceState] = field(default_factory=dict)
 
     def copy(self) -> PlantState:
-        return copy.deepcopy(self)
+        """A structural copy: cheap enough for the planners' searches (values are scalars)."""
+        return PlantState(
+            vars={m: dict(v) for m, v in self.vars.items()},
+            places={m: dict(p) for m, p in self.places.items()},
+            outside=list(self.outside),
+            workpieces={
+                k: WorkpieceState(w.id, w.material, w.shape, list(w.features), list(w.checks),
+                                  w.returned)
+                for k, w in self.workpieces.items()
+            },
+        )
 
     def holder(self, ref: PlaceRef) -> str | None:
         if ref.module is None or ref.module == OUTSIDE:
