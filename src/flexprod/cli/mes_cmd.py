@@ -1,9 +1,260 @@
-"""CLI commands of the mes layer."""
+"""CLI commands of the mes layer: ``flexprod demo``, ``flexprod run``, ``flexprod serve``.
+
+``demo`` is the main job: on a fresh machine (no model, no network) it starts the simulated
+plant, the AAS server and the MES on free loopback ports, sends one task to the MES over HTTP
+and follows it: the plan, live progress per step and per functionality (the paper's event
+log), and the finished workpiece. Exit codes: 0 done, 2 refused, 3 failed or held, 1 error.
+"""
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
 import typer
+from rich.table import Table
+
+from flexprod.cli.common import (
+    EXIT_ERROR,
+    EXIT_FAILED,
+    EXIT_OK,
+    EXIT_REFUSED,
+    console,
+    err_console,
+    fail,
+    print_json,
+)
+from flexprod.errors import FlexprodError
+
+DEFAULT_TASK = "produce a steel sheet with a hole"
+TERMINAL = ("done", "failed", "refused", "held", "cancelled")
+EXIT_FOR = {"done": EXIT_OK, "refused": EXIT_REFUSED, "failed": EXIT_FAILED,
+            "held": EXIT_FAILED, "cancelled": EXIT_FAILED}
+
+AgentOpt = Annotated[str | None, typer.Option(
+    "--agent", help="agent backend: planner (default), openai:MODEL, llamacpp:PATH.gguf")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="print only the machine-readable result")]
+
+
+def _result_json(summary: dict[str, Any]) -> dict[str, Any]:
+    keys = ("outcome", "reason", "plan", "workpiece", "makespan_s", "calls")
+    return {k: summary.get(k) for k in keys}
+
+
+def _plan_table(detail: dict[str, Any]) -> Table:
+    table = Table(title=f"Process plan for order {detail['id']}", title_justify="left")
+    table.add_column("#", justify="right")
+    table.add_column("skill")
+    table.add_column("module")
+    table.add_column("params")
+    table.add_column("explanation")
+    for s in detail["steps"]:
+        params = ", ".join(f"{k}={v}" for k, v in (s.get("params") or {}).items())
+        table.add_row(str(s["idx"] + 1), s["skill"], s["module"], params, s["explanation"])
+    return table
+
+
+def _workpiece_table(summary: dict[str, Any]) -> Table:
+    wp = summary.get("workpiece") or {}
+    loc = wp.get("location") or {}
+    where = (f"{loc.get('module')}/{loc.get('place')}" if loc.get("module")
+             else str(loc.get("place") or "unknown"))
+    table = Table(title="Final workpiece", title_justify="left", show_header=False)
+    table.add_column("field", style="bold")
+    table.add_column("value")
+    for key, value in (("id", wp.get("id")), ("material", wp.get("material")),
+                       ("shape", wp.get("shape")),
+                       ("features", ", ".join(wp.get("features") or []) or "none"),
+                       ("checks", ", ".join(wp.get("checks") or []) or "none"),
+                       ("location", where)):
+        table.add_row(key, str(value))
+    return table
+
+
+def follow_order(mes_url: str, task: str, workpiece: str | None, *, quiet: bool,
+                 poll_s: float = 0.05, timeout_s: float = 3600.0) -> dict[str, Any]:
+    """Send a task to an MES, print its progress as it happens, return its summary."""
+    import httpx
+
+    from flexprod.errors import MesError
+
+    def show(text: str, style: str | None = None) -> None:
+        if not quiet:
+            console.print(text, style=style, highlight=False, markup=False)
+
+    try:
+        with httpx.Client(base_url=mes_url, timeout=30.0) as client:
+            resp = client.post("/orders", json={"task": task, "workpiece": workpiece})
+            if resp.status_code != 201:
+                raise MesError(f"the MES refused the order: {resp.text}")
+            order_id = resp.json()["id"]
+            show(f"Order {order_id}: {task}", "bold")
+            since, shown_plan = 0, False
+            deadline = time.monotonic() + timeout_s
+            while True:
+                body = client.get(f"/orders/{order_id}/events", params={"since": since}).json()
+                for ev in body["events"]:
+                    since = max(since, ev["id"])
+                    if ev["kind"] == "plan" and ev["source"] == "manager" and not shown_plan:
+                        shown_plan = True
+                        show(ev["message"])
+                        if not quiet:
+                            detail = client.get(f"/orders/{order_id}").json()
+                            console.print(_plan_table(detail))
+                        continue
+                    if ev["kind"] == "plant":
+                        show("    " + ev["message"])
+                    elif ev["kind"] == "step":
+                        show(f"  ✓ {ev['message']}", "green")
+                    elif ev["kind"] == "step_start":
+                        show(f"▶ {ev['message']}", "bold")
+                    elif ev["kind"] in ("call_failed", "replan", "retry", "resend"):
+                        show(f"  ! {ev['message']}", "yellow")
+                    elif ev["kind"] == "plan":
+                        show(f"  {ev['message']}", "cyan")
+                    else:
+                        show(ev["message"])
+                if body["state"] in TERMINAL:
+                    break
+                if time.monotonic() > deadline:
+                    raise MesError(f"order {order_id} did not finish within {timeout_s:g} s")
+                time.sleep(poll_s)
+            detail = client.get(f"/orders/{order_id}").json()
+    except httpx.HTTPError as exc:
+        raise MesError(f"cannot reach the MES at {mes_url}: {exc}") from exc
+    summary: dict[str, Any] = detail["summary"]
+    if not quiet:
+        if summary.get("workpiece"):
+            console.print(_workpiece_table(summary))
+        style = "bold green" if summary["outcome"] == "done" else "bold red"
+        console.print(f"Outcome: {summary['outcome']}"
+                      + (f" — {summary['reason']}" if summary.get("reason") else "")
+                      + f"  ({summary['calls']} functionality calls, simulated makespan "
+                        f"{summary['makespan_s']:g} s)", style=style, highlight=False)
+    return summary
+
+
+def _stop_on_sigterm() -> None:
+    """Let ``kill PID`` stop the services as cleanly as Ctrl-C does."""
+    import signal
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
 
 
 def register(app: typer.Typer) -> None:
     """Add this layer's commands to the main app."""
+
+    @app.command()
+    def demo(
+        task: Annotated[str, typer.Argument(help="what to produce")] = DEFAULT_TASK,
+        agent: AgentOpt = None,
+        time_scale: Annotated[str, typer.Option(
+            "--time-scale", help="instant, realtime or a speed factor")] = "100",
+        keep_running: Annotated[bool, typer.Option(
+            "--keep-running", help="leave the services up afterwards (Ctrl-C stops)")] = False,
+        workpiece: Annotated[str | None, typer.Option(help="the workpiece to use")] = None,
+        plant: Annotated[Path | None, typer.Option(help="plant description file")] = None,
+        json_out: JsonOpt = False,
+    ) -> None:
+        """Start plant, AAS server and MES on loopback and carry out one task end to end."""
+        from flexprod.stack import Stack
+
+        try:
+            stack = Stack(plant=plant, time_scale=time_scale, agent=agent)
+            urls = stack.start()
+        except (FlexprodError, ValueError) as exc:
+            fail(str(exc))
+        try:
+            if not json_out:
+                console.print("[bold]flexprod demo[/] — services on loopback:")
+                console.print(f"  plant control services  {urls.control_url}")
+                console.print(f"  AAS server (twin)       {urls.aas_url}")
+                console.print(f"  MES                     {urls.mes_url}")
+                console.print(f"  agent backend           {stack.mes.agents.backend}"  # type: ignore[union-attr]
+                              f"   time scale {time_scale}")
+            try:
+                summary = follow_order(urls.mes_url, task, workpiece, quiet=json_out)
+            except FlexprodError as exc:
+                fail(exc)
+            if json_out:
+                print_json(_result_json(summary))
+            if keep_running:
+                err_console.print("services keep running; Ctrl-C to stop")
+                try:
+                    while True:
+                        time.sleep(1)
+                except KeyboardInterrupt:
+                    pass
+        finally:
+            stack.stop()
+        raise typer.Exit(EXIT_FOR.get(summary["outcome"], EXIT_ERROR))
+
+    @app.command()
+    def run(
+        task: Annotated[str, typer.Argument(help="what to produce")],
+        mes: Annotated[str, typer.Option("--mes", help="base URL of a running MES")] =
+        "http://127.0.0.1:5030",
+        workpiece: Annotated[str | None, typer.Option(help="the workpiece to use")] = None,
+        json_out: JsonOpt = False,
+    ) -> None:
+        """Send a task to a running system and follow it to the end."""
+        try:
+            summary = follow_order(mes, task, workpiece, quiet=json_out)
+        except FlexprodError as exc:
+            fail(exc)
+        if json_out:
+            print_json(_result_json(summary))
+        raise typer.Exit(EXIT_FOR.get(summary["outcome"], EXIT_ERROR))
+
+    @app.command()
+    def serve(
+        db: Annotated[Path, typer.Option("--db", help="the MES's SQLite file")] =
+        Path("flexprod-mes.db"),
+        agent: AgentOpt = None,
+        time_scale: Annotated[str, typer.Option("--time-scale")] = "realtime",
+        plant: Annotated[Path | None, typer.Option(help="plant description file")] = None,
+        host: Annotated[str, typer.Option(help="interface to listen on")] = "127.0.0.1",
+        control_port: Annotated[int, typer.Option(help="plant control services port")] = 5010,
+        aas_port: Annotated[int, typer.Option(help="AAS server port")] = 8081,
+        mes_port: Annotated[int, typer.Option(help="MES port")] = 5030,
+        aas: Annotated[str | None, typer.Option(
+            "--aas", help="only the MES, on the plant the AAS server at this URL describes")]
+        = None,
+        call_timeout: Annotated[float, typer.Option(
+            help="with --aas: seconds to wait for one functionality call")] = 300.0,
+    ) -> None:
+        """Start the whole system (or, with --aas, only the MES) and keep it up."""
+        from flexprod.stack import Stack, build_mes, read_twin
+
+        try:
+            if aas is not None:
+                import uvicorn
+
+                from flexprod.mes.api import create_mes_app
+                from flexprod.mes.executor import MesConfig
+
+                mes = build_mes(read_twin(aas), db, agent=agent,
+                                config=MesConfig(call_timeout_s=call_timeout))
+                console.print(f"MES on http://{host}:{mes_port} (twin {aas}, database {db})")
+                uvicorn.run(create_mes_app(mes), host=host, port=mes_port, log_level="warning")
+                return
+            stack = Stack(plant=plant, time_scale=time_scale, agent=agent, db=db, host=host,
+                          control_port=control_port, aas_port=aas_port, mes_port=mes_port)
+            urls = stack.start()
+        except (FlexprodError, ValueError) as exc:
+            fail(str(exc))
+        for name, url in urls.as_dict().items():
+            console.print(f"{name:10s} {url}")
+        console.print("Ctrl-C (or SIGTERM) stops.")
+        _stop_on_sigterm()
+        try:
+            while True:
+                time.sleep(1)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            stack.stop()

@@ -1,3 +1,6 @@
 """The MES: orders, dispatch of skills to operator agents, execution, tracking in SQLite."""
 
-__all__: list[str] = []
+from flexprod.mes.executor import Mes, MesConfig, order_summary
+from flexprod.mes.store import OrderStore
+
+__all__ = ["Mes", "MesConfig", "OrderStore", "order_summary"]

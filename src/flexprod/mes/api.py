@@ -1,0 +1,141 @@
+"""The MES REST API (FastAPI): orders, and the operator agents as skill services.
+
+::
+
+    POST /orders                      {"task", "workpiece"?}  → 201 the order (received)
+    GET  /orders[?state=…]            the orders
+    GET  /orders/{id}                 the order with steps, calls, events, locations, summary
+    GET  /orders/{id}/events?since=N  its events after event id N (for live progress)
+    POST /orders/{id}/cancel          cancel (at once if not started, else after its step)
+    POST /{module}/skills/{skill_id}  params in the body: the module's operator agent plans
+                                      and executes that skill (the paper's skill service)
+    GET  /stats                       orders per state, calls, makespan, modules held now
+    GET  /                            what this MES serves (twin, backend, modules)
+
+Errors become HTTP here, in one place, from the flexprod error tree:
+``{"error": {"type", "message"}}`` with 404 (no such order), 409 (the MES cannot do it now:
+a finished order cannot be cancelled, an unknown skill), 422 (a malformed request), 500.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import AsyncIterator
+from typing import Any
+
+from fastapi import Body, FastAPI, Query, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, ConfigDict, Field
+
+from flexprod.errors import FlexprodError, MesError, OrderNotFoundError
+from flexprod.mes.executor import Mes, order_summary
+from flexprod.mes.store import ORDER_STATES
+
+__all__ = ["ERROR_STATUS", "OrderRequest", "create_mes_app"]
+
+#: error class -> (HTTP status, error type); the first matching class wins
+ERROR_STATUS: list[tuple[type[FlexprodError], int, str]] = [
+    (OrderNotFoundError, 404, "not_found"),
+    (MesError, 409, "conflict"),
+    (FlexprodError, 500, "internal"),
+]
+
+
+class OrderRequest(BaseModel):
+    """The body of ``POST /orders``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    task: str = Field(min_length=1, description="what to produce, in plain words")
+    workpiece: str | None = Field(default=None, description="the workpiece to use (optional)")
+
+
+_PARAMS_BODY = Body(default=None, description="the skill's parameters")
+
+
+def _error(status: int, kind: str, message: str) -> JSONResponse:
+    return JSONResponse({"error": {"type": kind, "message": message}}, status_code=status)
+
+
+def _brief(order: dict[str, Any]) -> dict[str, Any]:
+    """An order row without the bulky plan (the list view)."""
+    out = {k: v for k, v in order.items() if k not in ("plan", "product")}
+    plan = order.get("plan") or {}
+    out["steps"] = len(plan.get("steps", []))
+    return out
+
+
+def create_mes_app(mes: Mes) -> FastAPI:
+    """The MES API over ``mes``; the MES is started (and resumes) with the app."""
+
+    @contextlib.asynccontextmanager
+    async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        await mes.start()
+        try:
+            yield
+        finally:
+            await mes.close()
+
+    app = FastAPI(title="flexprod MES", version="1", description=__doc__, lifespan=lifespan)
+
+    @app.exception_handler(FlexprodError)
+    async def _flexprod_error(_: Request, exc: FlexprodError) -> JSONResponse:
+        status, kind = next((s, k) for cls, s, k in ERROR_STATUS if isinstance(exc, cls))
+        return _error(status, kind, str(exc))
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation_error(_: Request, exc: RequestValidationError) -> JSONResponse:
+        first = exc.errors()[0] if exc.errors() else {}
+        where = ".".join(str(x) for x in first.get("loc", ()) if x != "body") or "body"
+        return _error(422, "request", f"{where}: {first.get('msg', 'invalid request')}")
+
+    @app.get("/")
+    async def index() -> dict[str, Any]:
+        return {"service": "flexprod MES", "plant": mes.twin.description.id,
+                "aas_url": mes.twin.aas_url, "backend": mes.agents.backend,
+                "modules": {m.id: [s.id for s in m.skills]
+                            for m in mes.twin.description.modules},
+                "database": mes.store.path}
+
+    @app.get("/stats")
+    async def stats() -> dict[str, Any]:
+        """Orders per state, calls sent, the plant time they span, who holds which module."""
+        return mes.store.stats() | {"modules_held": dict(mes.locks.owners)}
+
+    @app.post("/orders", status_code=201)
+    async def submit(body: OrderRequest) -> dict[str, Any]:
+        return _brief(await mes.submit(body.task, body.workpiece))
+
+    @app.get("/orders")
+    async def orders(state: str | None = Query(None, description="only orders in this state")
+                     ) -> list[dict[str, Any]]:
+        if state is not None and state not in ORDER_STATES:
+            raise MesError(f"unknown state {state!r} (states: {', '.join(ORDER_STATES)})")
+        return [_brief(o) for o in mes.store.orders((state,) if state else None)]
+
+    @app.get("/orders/{order_id}")
+    async def order(order_id: int) -> dict[str, Any]:
+        detail = mes.store.detail(order_id)
+        detail["summary"] = order_summary(detail)
+        return detail
+
+    @app.get("/orders/{order_id}/events")
+    async def order_events(order_id: int, since: int = Query(0, ge=0)) -> dict[str, Any]:
+        row = mes.store.order(order_id)
+        return {"order": order_id, "state": row["state"], "reason": row["reason"],
+                "steps": mes.store.steps(order_id),
+                "events": mes.store.events(order_id, since)}
+
+    @app.post("/orders/{order_id}/cancel")
+    async def cancel(order_id: int) -> dict[str, Any]:
+        return _brief(await mes.cancel(order_id))
+
+    @app.post("/{module}/skills/{skill_id}")
+    async def skill_service(module: str, skill_id: str,
+                            params: dict[str, Any] | None = _PARAMS_BODY) -> dict[str, Any]:
+        detail = await mes.run_skill(module, skill_id, params or {})
+        return order_summary(detail) | {"state": detail["state"], "steps": detail["steps"],
+                                        "call_records": detail["calls"]}
+
+    return app

@@ -1,0 +1,590 @@
+"""The MES executor: an order goes from task text to a finished product, over HTTP.
+
+For each order: the manager agent plans (verified) from the live state; for each skill step
+the operator agent of its module plans the functionality calls (verified; it sees the live
+status first); the MES sends them to the URLs the twin holds, each with an
+``Idempotency-Key`` and a timeout. Everything is written to SQLite first (write-ahead): a call
+is stored as ``planned``, marked ``sent`` before it goes out, and its result is stored when it
+comes back. A restarted MES (:meth:`Mes.start`) resumes every running order from its last
+completed call: a call that was sent but has no result is sent again with the *same* key,
+and the plant answers with the stored result instead of executing it twice.
+
+Faults: an answer ``503`` with ``retryable: true`` is retried once (a new attempt, a new key);
+a call with no answer (timeout, connection lost) is sent once more with the same key. Anything
+else (a 409 precondition, a permanent fault, a second failure) makes the operator re-plan the
+step once from the current live state; if that fails too the order is ``held`` with the
+reason and the workpiece's last known place.
+
+Several orders run at once; :mod:`flexprod.mes.locks` decides which modules each one holds
+at each step, so that the robot and each module serve one order at a time and no deadlock
+can occur.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import logging
+from collections.abc import AsyncIterator, Callable
+from dataclasses import dataclass
+from typing import Any
+
+import httpx
+
+from flexprod.agents.types import OperatorPlan, ProcessPlan, SkillStep
+from flexprod.errors import (
+    AgentError,
+    ExecutionError,
+    FlexprodError,
+    MesError,
+    PlanRefused,
+)
+from flexprod.mes.agents import OrderAgents
+from flexprod.mes.locks import AdmissionGate, ModuleLocks, Route, route_of
+from flexprod.mes.plant_client import CallOutcome, PlantClient
+from flexprod.mes.store import ACTIVE_STATES, TERMINAL_STATES, OrderStore
+from flexprod.model.state import PlantState
+from flexprod.twin.view import TwinPlant
+
+__all__ = ["Mes", "MesConfig", "clock_text", "order_summary", "planning_view"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class MesConfig:
+    """Tunables of the executor."""
+
+    call_timeout_s: float = 60.0  # per functionality call (plant time passes inside it)
+    retries: int = 1  # for a retryable failure (503 retryable, or no answer)
+    replans: int = 1  # operator re-plans of a step after a failure
+
+
+def clock_text(seconds: float | None) -> str:
+    """``12.4`` → ``00:00:12``, the paper's event-log clock."""
+    total = int(max(seconds or 0.0, 0.0))
+    return f"{total // 3600:02d}:{total % 3600 // 60:02d}:{total % 60:02d}"
+
+
+def planning_view(state: PlantState, claimed: set[str], requested: str | None) -> PlantState:
+    """The state the manager plans a new order on: other orders' workpieces taken out.
+
+    A workpiece another order works on is not available (and the places it blocks now will be
+    free when this order gets there: the locks see to that). With a requested workpiece, it
+    is the only one left, so the manager must plan with it.
+    """
+    view = state.copy()
+    drop = set(claimed)
+    if requested is not None:
+        drop |= set(view.workpieces) - {requested}
+    for places in view.places.values():
+        for place, holder in places.items():
+            if holder in drop:
+                places[place] = None
+    for wp in drop:
+        view.workpieces.pop(wp, None)
+    return view
+
+
+class _Held(Exception):
+    """A step could not be carried out; the order is held with this reason."""
+
+
+def order_summary(detail: dict[str, Any]) -> dict[str, Any]:
+    """The machine-readable result of an order (what ``flexprod demo --json`` prints)."""
+    state = detail["state"]
+    outcome = state if state in ("done", "refused", "failed", "held") else state
+    plan = detail.get("plan") or {}
+    steps = [{"skill": s["skill"], "module": s["module"], "params": s.get("params") or {}}
+             for s in plan.get("steps", [])]
+    sent = [c for c in detail.get("calls", []) if c["state"] in ("done", "failed", "sent")]
+    done = [c for c in sent if c["state"] == "done" and c.get("finished_s") is not None]
+    makespan = 0.0
+    if done:
+        makespan = round(max(c["finished_s"] for c in done)
+                         - min(c["started_s"] for c in done), 3)
+    product = detail.get("product") or {}
+    wp_id = detail.get("workpiece")
+    loc = None
+    for row in reversed(detail.get("locations", [])):
+        if row["workpiece"] == wp_id:
+            loc = {"module": row["module"], "place": row["place"]}
+            break
+    workpiece = None
+    if wp_id is not None:
+        workpiece = {"id": wp_id, "material": product.get("material"),
+                     "shape": product.get("shape"), "features": product.get("features", []),
+                     "checks": product.get("checks", []),
+                     "location": product.get("location", loc)}
+    return {"order": detail["id"], "outcome": outcome, "reason": detail.get("reason"),
+            "plan": steps, "workpiece": workpiece, "makespan_s": makespan, "calls": len(sent)}
+
+
+class Mes:
+    """Orders in, finished products out; state in an :class:`OrderStore`, plant via HTTP."""
+
+    def __init__(self, store: OrderStore, twin: TwinPlant, agents: OrderAgents, *,
+                 http: httpx.AsyncClient | None = None, config: MesConfig | None = None
+                 ) -> None:
+        self.store = store
+        self.twin = twin
+        self.agents = agents
+        self.config = config or MesConfig()
+        self.plant = PlantClient(twin, http, timeout_s=self.config.call_timeout_s)
+        self.locks = ModuleLocks()
+        self.gate = AdmissionGate()
+        self._tasks: dict[int, asyncio.Task[None]] = {}
+        self._planning: asyncio.Lock | None = None
+        self._agent_lock: asyncio.Lock | None = None
+        self._finished: asyncio.Condition | None = None
+        self.listeners: list[Callable[[dict[str, Any]], None]] = []
+        self._started = False
+
+    # --- lifecycle ----------------------------------------------------------------------
+
+    async def start(self) -> list[int]:
+        """Resume every unfinished order from the database; returns their ids."""
+        self._planning = asyncio.Lock()
+        self._agent_lock = asyncio.Lock()
+        self._finished = asyncio.Condition()
+        self._started = True
+        resumed: list[int] = []
+        for order in self.store.orders(ACTIVE_STATES):
+            if order["state"] == "running":
+                steps = self.store.steps(order["id"])
+                route = route_of(self._step_models(steps), self.twin.description)
+                pos = next((s["idx"] for s in steps if s["state"] != "done"), len(steps))
+                started = pos < len(steps) and steps[pos]["state"] == "running"
+                visit, held = route.held_on_resume(pos, started)
+                self.locks.adopt(order["id"], route, visit, held)
+                self.store.add_event(order["id"], "mes", "resume",
+                                     f"Order {order['id']} resumed at step {pos + 1} after a "
+                                     "restart of the MES.")
+            resumed.append(order["id"])
+        for order_id in resumed:
+            self._spawn(order_id)
+        return resumed
+
+    async def close(self) -> None:
+        """Stop the running order tasks (their records stay as they are, for a resume)."""
+        tasks = list(self._tasks.values())
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+        await self.plant.aclose()
+
+    def _spawn(self, order_id: int) -> None:
+        task = asyncio.create_task(self._run_order(order_id), name=f"order-{order_id}")
+        self._tasks[order_id] = task
+
+        def forget(_: asyncio.Task[None]) -> None:
+            self._tasks.pop(order_id, None)
+
+        task.add_done_callback(forget)
+
+    # --- public operations ----------------------------------------------------------------
+
+    async def submit(self, task: str, workpiece: str | None = None) -> dict[str, Any]:
+        """Accept an order; it is planned and carried out in the background."""
+        if not self._started:
+            raise MesError("the MES is not started")
+        if not task.strip():
+            raise MesError("an order needs a task text")
+        order_id = self.store.create_order(task.strip(), workpiece=workpiece)
+        self._spawn(order_id)
+        return self.store.order(order_id)
+
+    async def wait(self, order_id: int, timeout_s: float | None = None) -> dict[str, Any]:
+        """Until the order is in a terminal state; returns its detail."""
+        cond = self._finished
+        if cond is None:
+            raise MesError("the MES is not started")
+
+        def finished() -> bool:
+            return self.store.order(order_id)["state"] in TERMINAL_STATES
+
+        async with cond:
+            await asyncio.wait_for(cond.wait_for(finished), timeout_s)
+        return self.store.detail(order_id)
+
+    async def cancel(self, order_id: int) -> dict[str, Any]:
+        """Cancel an order: at once if it has not started, else after its current step."""
+        order = self.store.order(order_id)
+        if order["state"] in TERMINAL_STATES:
+            raise MesError(f"order {order_id} is already {order['state']}")
+        self.store.request_cancel(order_id)
+        self.store.add_event(order_id, "mes", "cancel", f"Cancellation of order {order_id} "
+                             "requested.")
+        return self.store.order(order_id)
+
+    async def run_skill(self, module: str, skill: str, params: dict[str, Any]
+                        ) -> dict[str, Any]:
+        """A skill service call: the operator agent of ``module`` plans and executes one skill.
+
+        Recorded as an order of kind ``skill`` with one step, run alone (exclusively), since
+        a single skill does not say where its workpiece comes from or goes next.
+        """
+        mod = self.twin.description.module(module)
+        if mod is None:
+            raise MesError(f"the twin has no module {module!r}")
+        if mod.skill(skill) is None:
+            raise MesError(f"module {module} has no skill {skill!r} "
+                           f"(skills: {', '.join(s.id for s in mod.skills)})")
+        step = {"skill": skill, "module": module, "params": params,
+                "explanation": f"skill service call {skill} on {module}"}
+        order_id = self.store.create_order(f"skill {skill} on {module}", kind="skill")
+        plan = {"outcome": "planned", "task": f"skill {skill} on {module}", "steps": [step],
+                "backend": "skill service"}
+        state = await self.plant.live_state()
+        wp = _workpiece_of(self.twin, state, step)
+        self.store.set_plan(order_id, plan, [step], wp)
+        self._spawn(order_id)
+        return await self.wait(order_id)
+
+    # --- one order ------------------------------------------------------------------------
+
+    def _emit(self, order_id: int | None, source: str, kind: str, message: str,
+              data: Any = None, plant_time_s: float | None = None) -> None:
+        self.store.add_event(order_id, source, kind, message, data, plant_time_s)
+        for fn in self.listeners:
+            with contextlib.suppress(Exception):
+                fn({"order": order_id, "source": source, "kind": kind, "message": message})
+
+    async def _notify_finished(self) -> None:
+        if self._finished is not None:
+            async with self._finished:
+                self._finished.notify_all()
+
+    @staticmethod
+    def _step_models(rows: list[dict[str, Any]]) -> list[SkillStep]:
+        return [SkillStep(skill=r["skill"], module=r["module"], params=r.get("params") or {},
+                          explanation=r.get("explanation") or "") for r in rows]
+
+    async def _agent(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """Run an agent (maybe a slow LLM) in a thread, one at a time."""
+        assert self._agent_lock is not None
+        async with self._agent_lock:
+            return await asyncio.to_thread(fn, *args)
+
+    async def _run_order(self, order_id: int) -> None:
+        try:
+            order = self.store.order(order_id)
+            if order["state"] == "received":
+                if order["cancel_requested"]:
+                    self._finish(order_id, "cancelled", "cancelled before it was planned")
+                    return
+                if not await self._plan(order_id):
+                    return
+            steps = self.store.steps(order_id)
+            route = route_of(self._step_models(steps), self.twin.description)
+            if order["kind"] == "skill" and not route.exclusive:
+                route = dataclasses.replace(route, exclusive="a lone skill service call")
+            async with self._admission(route, order_id):
+                await self._execute(order_id, route)
+        except asyncio.CancelledError:
+            raise
+        except FlexprodError as exc:
+            self._finish(order_id, "failed", str(exc))
+        except Exception as exc:  # a bug must not kill the MES; the order says what happened
+            log.exception("order %s failed", order_id)
+            self._finish(order_id, "failed", f"internal error: {exc!r}")
+        finally:
+            if not asyncio.current_task().cancelling():  # type: ignore[union-attr]
+                await self.locks.leave(order_id)
+                await self._notify_finished()
+
+    @contextlib.asynccontextmanager
+    async def _admission(self, route: Route, order_id: int) -> AsyncIterator[None]:
+        if route.exclusive:
+            self._emit(order_id, "mes", "info", f"Order {order_id} runs alone: "
+                       f"{route.exclusive}.")
+            async with self.gate.exclusive():
+                yield
+        else:
+            async with self.gate.shared():
+                yield
+
+    def _finish(self, order_id: int, state: str, reason: str | None) -> None:
+        self.store.set_state(order_id, state, reason)  # type: ignore[arg-type]
+        text = f"Order {order_id} {state}" + (f": {reason}" if reason else ".")
+        self._emit(order_id, "mes", state, text if text.endswith(".") else text + ".")
+
+    async def _plan(self, order_id: int) -> bool:
+        """The manager agent plans the order; False if it was refused (or failed)."""
+        assert self._planning is not None
+        order = self.store.order(order_id)
+        async with self._planning:
+            live = await self.plant.live_state()
+            claimed = self.store.claimed_workpieces(exclude_order=order_id)
+            requested = order["requested_workpiece"]
+            if requested is not None and (requested in claimed
+                                          or requested not in live.workpieces):
+                why = "another order works on it" if requested in claimed else \
+                    "it is not in the plant"
+                self._finish(order_id, "refused", f"workpiece {requested} is not available "
+                             f"({why})")
+                return False
+            view = planning_view(live, claimed, requested)
+            try:
+                plan: ProcessPlan = await self._agent(self.agents.plan_task, order["task"],
+                                                      self.twin, view)
+            except PlanRefused as exc:
+                self._finish(order_id, "refused", exc.reason)
+                return False
+            except AgentError as exc:
+                self._finish(order_id, "failed", f"the manager agent failed: {exc}")
+                return False
+            if plan.outcome != "planned" or not plan.steps:
+                self.store.set_plan_only(order_id, plan.model_dump(mode="json"))
+                self._finish(order_id, "refused", plan.reason or "the task cannot be done")
+                return False
+            steps = [s.model_dump(mode="json") for s in plan.steps]
+            self.store.set_plan(order_id, plan.model_dump(mode="json"), steps, plan.workpiece)
+        chain = " – ".join(f"({s.skill})" for s in plan.steps)
+        self._emit(order_id, "manager", "plan",
+                   f"Manager agent ({plan.backend}) planned {len(plan.steps)} steps for "
+                   f"{plan.workpiece}: {chain}", {"rounds": plan.rounds})
+        if plan.workpiece:
+            where = live.location(plan.workpiece)
+            if where is not None:
+                self.store.record_location(plan.workpiece, where.module, where.place,
+                                           order_id=order_id)
+        return True
+
+    async def _execute(self, order_id: int, route: Route) -> None:
+        steps = self.store.steps(order_id)
+        pos = next((s["idx"] for s in steps if s["state"] != "done"), len(steps))
+        if self.store.order(order_id)["state"] != "running":
+            self.store.set_state(order_id, "running")
+        for i in range(pos, len(steps)):
+            if self.store.order(order_id)["cancel_requested"]:
+                await self._stop(order_id, i, "cancelled", f"cancelled by request before "
+                                 f"step {i + 1}")
+                return
+            entered, mover = route.enter[i], route.mover[i]
+            if entered is not None:
+                await self.locks.enter(order_id, route, entered)
+            if mover is not None:
+                await self.locks.take(order_id, mover)
+            try:
+                await self._run_step(order_id, steps[i])
+            except _Held as held:
+                await self._stop(order_id, i, "held", str(held))
+                return
+            await self.locks.release(order_id, [mover, route.leave[i]])
+            if mover is not None and entered is None:  # shipped: it left the area
+                await self.locks.moved(order_id, route, len(route.visits))
+        await self._snapshot(order_id)
+        self._finish(order_id, "done", None)
+
+    async def _stop(self, order_id: int, idx: int, state: str, reason: str) -> None:
+        """End the order at step ``idx`` as held/cancelled, noting where the workpiece is."""
+        self.store.supersede(order_id, idx)  # calls planned but never to be sent
+        where = await self._snapshot(order_id)
+        if where:
+            reason += f"; the workpiece is at {where}"
+        self.store.set_step(order_id, idx, "failed" if state == "held" else "cancelled",
+                            reason=reason)
+        self._finish(order_id, state, reason)
+
+    async def _snapshot(self, order_id: int) -> str | None:
+        """Read the order's workpiece from the live plant; store it; return its place."""
+        wp = self.store.order(order_id)["workpiece"]
+        if wp is None:
+            return None
+        try:
+            state = await self.plant.live_state()
+        except ExecutionError:
+            last = self.store.location(wp)
+            return None if last is None else _place_text(last["module"], last["place"])
+        ref = state.location(wp)
+        data = state.workpieces.get(wp)
+        if ref is None:  # not in any module: it left the production area (or is lost)
+            last = self.store.location(wp)
+            module, place = (last["module"], last["place"]) if last else (None, "unknown")
+        else:
+            module, place = ref.module, ref.place
+        self.store.record_location(wp, module, place, order_id=order_id)
+        if data is not None:
+            product = data.to_dict()
+            product["location"] = {"module": module, "place": place}
+            self.store.set_product(order_id, product)
+        elif module is None:
+            old = self.store.order(order_id).get("product") or {"id": wp}
+            old["location"] = {"module": None, "place": place}
+            self.store.set_product(order_id, old)
+        return _place_text(module, place)
+
+    # --- one step ---------------------------------------------------------------------------
+
+    async def _run_step(self, order_id: int, row: dict[str, Any]) -> None:
+        """Carry out one skill step (resuming its calls if it had begun); raise _Held."""
+        idx = row["idx"]
+        step = self._step_models([row])[0]
+        calls = self.store.calls(order_id, idx)
+        round_ = max((c["round"] for c in calls), default=0)
+        if round_ == 0:
+            round_ = 1
+            self._emit(order_id, "mes", "step_start", f"Step {idx + 1} ({step.skill} on "
+                       f"{step.module}) starts: {step.explanation or step.skill}.")
+            await self._operator_plan(order_id, idx, step, round_)
+        elif row["state"] != "running":
+            self.store.set_step(order_id, idx, "running")
+        while True:
+            failure = await self._run_round(order_id, idx, round_)
+            if failure is None:
+                self.store.set_step(order_id, idx, "done", rounds=round_)
+                self._emit(order_id, "mes", "step",
+                           f"Step {idx + 1} ({step.skill} on {step.module}) done.")
+                return
+            if round_ > self.config.replans:
+                raise _Held(f"step {idx + 1} ({step.skill} on {step.module}) failed: {failure}")
+            self.store.supersede(order_id, idx)
+            round_ += 1
+            self._emit(order_id, "mes", "replan", f"Step {idx + 1}: {failure}; the operator "
+                       f"agent of {step.module} re-plans from the live state.")
+            await self._operator_plan(order_id, idx, step, round_)
+
+    async def _operator_plan(self, order_id: int, idx: int, step: SkillStep,
+                             round_: int) -> None:
+        state = await self.plant.live_state()
+        try:
+            plan: OperatorPlan = await self._agent(self.agents.plan_skill, step, self.twin,
+                                                   state)
+        except AgentError as exc:
+            why = str(exc)
+            if isinstance(exc, PlanRefused) and exc.violations:
+                why += " (" + "; ".join(exc.violations) + ")"
+            raise _Held(f"step {idx + 1} ({step.skill} on {step.module}): the operator agent "
+                        f"found no plan: {why}") from exc
+        calls: list[dict[str, Any]] = []
+        for call in plan.calls:
+            expected = self.twin.url(step.module, call.action)
+            if call.url != expected or call.url not in self.twin.allowed_urls:
+                raise _Held(f"step {idx + 1}: the operator planned {call.url!r}, which is not "
+                            f"the twin's URL of {step.module}.{call.action}")
+            calls.append({"module": step.module, "functionality": call.action,
+                          "url": call.url, "params": call.params,
+                          "description": call.description})
+        self.store.add_calls(order_id, idx, round_, calls)
+        self.store.set_step(order_id, idx, "running", rounds=round_)
+        self._emit(order_id, f"operator:{step.module}", "plan",
+                   f"Operator agent of {step.module} planned {step.skill} as {len(calls)} "
+                   f"calls: {', '.join(c['functionality'] for c in calls) or 'nothing to do'}.",
+                   {"round": round_, "backend": plan.backend})
+
+    async def _run_round(self, order_id: int, idx: int, round_: int) -> str | None:
+        """Send this round's calls in order; the failure that stops the round, or None."""
+        rows = [c for c in self.store.calls(order_id, idx)
+                if c["round"] == round_ and c["state"] != "superseded"]
+        latest: dict[int, dict[str, Any]] = {}
+        for c in rows:
+            latest[c["idx"]] = c  # rows come ordered by (idx, attempt)
+        for call_idx in sorted(latest):
+            call = latest[call_idx]
+            if call["state"] == "done":
+                continue
+            failure = await self._send_with_retry(order_id, call)
+            if failure is not None:
+                return failure
+        return None
+
+    async def _send_with_retry(self, order_id: int, call: dict[str, Any]) -> str | None:
+        retries = self.config.retries - (int(call["attempt"]) - 1)
+        same_key_resends = 0
+        while True:
+            if call["state"] == "failed":
+                outcome = CallOutcome(False, call["http_status"], call.get("result"),
+                                      call.get("error_type"), bool(call.get("retryable")),
+                                      _error_message(call.get("result")))
+            else:
+                if call["state"] == "sent":
+                    self._emit(order_id, "mes", "resend",
+                               f"Call {call['functionality']} was sent but has no result: "
+                               f"sending it again with the same key {call['idempotency_key']}.")
+                outcome = await self._send(order_id, call)
+                if outcome.ok:
+                    return None
+                if not outcome.answered and same_key_resends < self.config.retries:
+                    same_key_resends += 1  # the outcome is unknown: the same key is safe
+                    call = self.store.call(call["id"])
+                    continue
+                self.store.record_result(call["id"], ok=False, http_status=outcome.http_status,
+                                         result=outcome.body, error_type=outcome.error_type,
+                                         retryable=outcome.retryable)
+            text = (f"{call['module']}.{call['functionality']} failed "
+                    f"({outcome.http_status or 'no answer'} {outcome.error_type}): "
+                    f"{outcome.message}")
+            self._emit(order_id, "mes", "call_failed", text,
+                       {"call": call["id"], "retryable": outcome.retryable})
+            if outcome.answered and outcome.retryable and retries > 0:
+                retries -= 1
+                call = self.store.call(self.store.new_attempt(call["id"]))
+                self._emit(order_id, "mes", "retry", f"Retrying {call['functionality']} "
+                           f"(attempt {call['attempt']}).")
+                continue
+            return text
+
+    async def _send(self, order_id: int, call: dict[str, Any]) -> CallOutcome:
+        """Write-ahead, send, record: the result is committed before the next call."""
+        if call["state"] != "sent":
+            self.store.mark_sent(call["id"])
+        outcome = await self.plant.call(call["url"], call.get("params") or {},
+                                        call["idempotency_key"])
+        if outcome.ok:
+            self.store.record_result(call["id"], ok=True, http_status=outcome.http_status,
+                                     result=outcome.body)
+            self._record_call_effects(order_id, call, outcome.body)
+        return outcome
+
+    def _record_call_effects(self, order_id: int, call: dict[str, Any], body: Any) -> None:
+        if not isinstance(body, dict):
+            return
+        wp = self.store.order(order_id)["workpiece"]
+        for ev in body.get("events", []) or []:
+            module = ev.get("module") or "plant"
+            self._emit(order_id, module, "plant",
+                       f"[{module}] [{clock_text(ev.get('time_s'))}] {ev.get('message', '')}",
+                       {"seq": ev.get("seq"), "functionality": ev.get("functionality"),
+                        "call": call["id"], "replayed": bool(body.get("replayed"))},
+                       ev.get("time_s"))
+            moved_to = (ev.get("data") or {}).get("moved_to")
+            if wp is not None and moved_to and ev.get("workpiece") == wp:
+                module_id, _, place = str(moved_to).partition("/")
+                if module_id == "outside" and not place:
+                    self.store.record_location(wp, None, "outside", order_id=order_id,
+                                               call_id=call["id"],
+                                               plant_time_s=ev.get("time_s"))
+                else:
+                    self.store.record_location(wp, module_id, place, order_id=order_id,
+                                               call_id=call["id"],
+                                               plant_time_s=ev.get("time_s"))
+
+
+def _place_text(module: str | None, place: str | None) -> str:
+    if module is None:
+        return place or "an unknown place"
+    return f"{module}/{place}"
+
+
+def _error_message(body: Any) -> str:
+    if isinstance(body, dict):
+        err = body.get("error")
+        if isinstance(err, dict):
+            return str(err.get("message", ""))
+    return ""
+
+
+def _workpiece_of(twin: TwinPlant, state: PlantState, step: dict[str, Any]) -> str | None:
+    """The workpiece a lone skill works on: its param, or what sits where it starts."""
+    params = step.get("params") or {}
+    if params.get("workpiece"):
+        return str(params["workpiece"])
+    src = params.get("from") or step["module"]
+    mod = twin.description.module(str(src))
+    if mod is None:
+        return None
+    return state.places.get(mod.id, {}).get(mod.working_place)

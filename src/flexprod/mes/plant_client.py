@@ -1,0 +1,122 @@
+"""The MES's HTTP adapter to the plant's control services, at the URLs the twin holds only.
+
+Every request goes through :meth:`PlantClient._guard`: a URL that is not in
+``twin.allowed_urls`` is refused before anything is sent. httpx errors become
+:class:`~flexprod.errors.ExecutionError` here; HTTP error answers are returned as a
+:class:`CallOutcome` (the executor decides: retry, re-plan, hold), not raised.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from dataclasses import dataclass
+from typing import Any
+
+import httpx
+
+from flexprod.errors import ExecutionError, InvariantError
+from flexprod.model.state import PlantState
+from flexprod.twin.view import TwinPlant, state_from_statuses
+
+__all__ = ["CallOutcome", "PlantClient"]
+
+
+@dataclass(frozen=True)
+class CallOutcome:
+    """What became of one functionality call."""
+
+    ok: bool
+    http_status: int | None  # None: no answer (timeout, connection lost)
+    body: Any
+    error_type: str | None = None  # the plant's error type, or "timeout" / "connection"
+    retryable: bool = False
+    message: str = ""
+
+    @property
+    def answered(self) -> bool:
+        """Whether the plant answered at all (so the outcome is known)."""
+        return self.http_status is not None
+
+
+class PlantClient:
+    """Calls functionalities and reads live status, through one ``httpx.AsyncClient``."""
+
+    def __init__(self, twin: TwinPlant, client: httpx.AsyncClient | None = None, *,
+                 timeout_s: float = 60.0) -> None:
+        self.twin = twin
+        self.timeout_s = timeout_s
+        self._own = client is None
+        self._client = client or httpx.AsyncClient(timeout=timeout_s)
+
+    async def aclose(self) -> None:
+        if self._own:
+            await self._client.aclose()
+
+    def _guard(self, url: str) -> None:
+        if url not in self.twin.allowed_urls:
+            raise ExecutionError(f"refused to call {url!r}: the digital twin holds no such URL")
+
+    async def call(self, url: str, params: dict[str, Any], idempotency_key: str,
+                   timeout_s: float | None = None) -> CallOutcome:
+        """POST one functionality with its idempotency key; never raises for HTTP errors."""
+        self._guard(url)
+        try:
+            resp = await self._client.post(
+                url, json=params, headers={"Idempotency-Key": idempotency_key},
+                timeout=timeout_s or self.timeout_s)
+        except httpx.TimeoutException as exc:
+            return CallOutcome(False, None, None, "timeout", True,
+                               f"no answer within {timeout_s or self.timeout_s:g} s ({exc!r})")
+        except httpx.HTTPError as exc:
+            return CallOutcome(False, None, None, "connection", True, f"{exc!r}")
+        try:
+            body = resp.json()
+        except ValueError:
+            body = {"text": resp.text[:500]}
+        if resp.is_success:
+            return CallOutcome(True, resp.status_code, body)
+        err = body.get("error", {}) if isinstance(body, dict) else {}
+        return CallOutcome(False, resp.status_code, body, str(err.get("type") or "http"),
+                           bool(err.get("retryable", False)),
+                           str(err.get("message") or f"HTTP {resp.status_code}"))
+
+    async def status(self, module: str) -> dict[str, Any]:
+        url = self.twin.status_urls.get(module)
+        if url is None:
+            raise ExecutionError(f"the digital twin holds no status URL for {module!r}")
+        self._guard(url)
+        try:
+            resp = await self._client.get(url, timeout=self.timeout_s)
+            resp.raise_for_status()
+            body = resp.json()
+        except (httpx.HTTPError, ValueError) as exc:
+            raise ExecutionError(f"cannot read the live status of {module} at {url}: "
+                                 f"{exc!r}") from exc
+        if not isinstance(body, dict):
+            raise ExecutionError(f"the status of {module} at {url} is not a JSON object")
+        return body
+
+    async def statuses(self) -> dict[str, dict[str, Any]]:
+        """Every module's live status (read concurrently)."""
+        modules = list(self.twin.status_urls)
+        bodies = await asyncio.gather(*(self.status(m) for m in modules))
+        return dict(zip(modules, bodies, strict=True))
+
+    async def live_state(self, attempts: int = 8) -> PlantState:
+        """The plant state rebuilt from the status services, as one consistent snapshot.
+
+        The modules are read one by one while other orders' calls go on, so a workpiece that
+        moved between two reads shows up twice (at the robot and at the module). Such a
+        torn snapshot is read again; the modules an order's step works on are held by that
+        order, so they cannot change under it.
+        """
+        for _ in range(attempts):
+            state = state_from_statuses(await self.statuses())
+            try:
+                state.check_invariant()
+            except InvariantError:
+                await asyncio.sleep(0.005)
+                continue
+            return state
+        raise ExecutionError(f"no consistent snapshot of the plant in {attempts} reads: "
+                             "workpieces keep moving between the status reads")

@@ -1,0 +1,197 @@
+"""The whole system on loopback: plant control services, AAS server, MES.
+
+This is the interface layer, so it may import every layer. It wires them the way a real
+installation is wired: the AAS server is built with the control services' URL, the MES reads
+the plant back from the AAS server through the twin client (so it works only from the twin)
+and talks to the plant only at the URLs the twin holds. Each service runs under uvicorn in a
+background thread on a free port (or a given one).
+
+    with Stack(time_scale="100") as stack:
+        print(stack.urls.mes_url)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import uvicorn
+from fastapi import FastAPI
+
+from flexprod.errors import FlexprodError, MesError
+from flexprod.mes.agents import OrderAgents, make_agents
+from flexprod.mes.api import create_mes_app
+from flexprod.mes.executor import Mes, MesConfig
+from flexprod.mes.store import OrderStore
+from flexprod.model import load_description
+from flexprod.model.description import PlantDescription
+from flexprod.plant.clock import TimeScale
+from flexprod.plant.service import create_control_app
+from flexprod.plant.simulator import SimulatedPlant
+from flexprod.twin.builder import build_twin
+from flexprod.twin.client import TwinClient
+from flexprod.twin.server import TwinStore, create_aas_app
+from flexprod.twin.view import TwinPlant
+
+__all__ = ["ServerThread", "Stack", "StackUrls", "build_mes", "call_timeout_for", "free_port",
+           "read_twin"]
+
+
+@dataclass(frozen=True)
+class StackUrls:
+    control_url: str
+    aas_url: str
+    mes_url: str
+    db_path: str
+
+    def as_dict(self) -> dict[str, str]:
+        return {"control": self.control_url, "aas": self.aas_url, "mes": self.mes_url,
+                "database": self.db_path}
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    """A port that is free right now (for a service started in another process)."""
+    with socket.socket() as sock:
+        sock.bind((host, 0))
+        return int(sock.getsockname()[1])
+
+
+class ServerThread:
+    """A uvicorn server for ``app`` on ``host:port`` (0: a free port) in a daemon thread."""
+
+    def __init__(self, app: FastAPI, host: str = "127.0.0.1", port: int = 0,
+                 name: str = "server") -> None:
+        self.name = name
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        # uvicorn does not set TCP_NODELAY on sockets it is handed; without it every answer
+        # waits ~40 ms for a delayed ACK (Nagle), accepted sockets inherit it on Linux
+        self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        try:
+            self._sock.bind((host, port))
+        except OSError as exc:
+            self._sock.close()
+            raise MesError(f"cannot listen on {host}:{port} for the {name}: {exc}") from exc
+        self.host = host
+        self.port = int(self._sock.getsockname()[1])
+        self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on"))
+        self._thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self._sock]},
+                                        daemon=True, name=f"flexprod-{name}")
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}"
+
+    def start(self, timeout_s: float = 20.0) -> ServerThread:
+        self._thread.start()
+        deadline = time.monotonic() + timeout_s
+        while not self.server.started:
+            if not self._thread.is_alive() or time.monotonic() > deadline:
+                raise MesError(f"the {self.name} did not start on {self.url}")
+            time.sleep(0.01)
+        return self
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        self.server.should_exit = True
+        self._thread.join(timeout_s)
+        with contextlib.suppress(OSError):
+            self._sock.close()
+
+
+def call_timeout_for(desc: PlantDescription, time_scale: str | float | None) -> float:
+    """A call timeout that fits the slowest functionality at this time scale."""
+    speed = TimeScale.parse(time_scale).speed
+    longest = max((f.duration_s for m in desc.modules for f in m.functionalities), default=0.0)
+    if speed is None:
+        return 30.0
+    return max(30.0, 3.0 * (longest + 60.0) / speed)
+
+
+def read_twin(aas_url: str) -> TwinPlant:
+    """The plant as an AAS server describes it (what the MES works from)."""
+    with TwinClient(aas_url) as client:
+        return client.plant()
+
+
+def build_mes(twin: TwinPlant, db: str | Path, *, agents: OrderAgents | None = None,
+              agent: str | None = None, config: MesConfig | None = None) -> Mes:
+    """An MES over the twin, with its SQLite file and the agents of a backend spec."""
+    return Mes(OrderStore(db), twin, agents or make_agents(agent), config=config)
+
+
+class Stack:
+    """Plant control services + AAS server + MES, started together, stopped together."""
+
+    def __init__(self, *, plant: str | Path | None = None, time_scale: str | float = "instant",
+                 agent: str | None = None, db: str | Path | None = None,
+                 host: str = "127.0.0.1", control_port: int = 0, aas_port: int = 0,
+                 mes_port: int = 0, with_mes: bool = True) -> None:
+        self.description = load_description(plant)
+        self.time_scale = time_scale
+        self.agent = agent
+        self.host = host
+        self._ports = (control_port, aas_port, mes_port)
+        self.with_mes = with_mes
+        self._tmp: Any = None
+        if db is None:
+            import tempfile
+
+            self._tmp = tempfile.TemporaryDirectory(prefix="flexprod-")
+            db = Path(self._tmp.name) / "mes.db"
+        self.db_path = str(db)
+        self.plant = SimulatedPlant(self.description, time_scale=time_scale)
+        self.twin: TwinPlant | None = None
+        self.mes: Mes | None = None
+        self._servers: list[ServerThread] = []
+        self.urls: StackUrls | None = None
+
+    def start(self) -> StackUrls:
+        try:
+            control = ServerThread(create_control_app(self.plant), self.host, self._ports[0],
+                                   "plant control services").start()
+            self._servers.append(control)
+            env = build_twin(self.description, control.url)
+            aas = ServerThread(create_aas_app(TwinStore(env)), self.host, self._ports[1],
+                               "AAS server").start()
+            self._servers.append(aas)
+            mes_url = ""
+            if self.with_mes:
+                self.twin = read_twin(aas.url)
+                config = MesConfig(call_timeout_s=call_timeout_for(self.description,
+                                                                   self.time_scale))
+                self.mes = build_mes(self.twin, self.db_path, agent=self.agent, config=config)
+                mes = ServerThread(create_mes_app(self.mes), self.host, self._ports[2],
+                                   "MES").start()
+                self._servers.append(mes)
+                mes_url = mes.url
+        except (FlexprodError, OSError):
+            self.stop()
+            raise
+        self.plant.reset()  # plant time starts now, not when the process started
+        self.urls = StackUrls(control.url, aas.url, mes_url, self.db_path)
+        return self.urls
+
+    def stop(self) -> None:
+        for server in reversed(self._servers):
+            server.stop()
+        self._servers.clear()
+        if self.mes is not None:
+            with contextlib.suppress(FlexprodError):
+                self.mes.store.close()
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+    def __enter__(self) -> Stack:
+        self.start()
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.stop()

@@ -1,0 +1,94 @@
+"""The MES REST API in process (TestClient), and the skill services."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from fastapi.testclient import TestClient
+from mes_helpers import CONTROL, ScriptedAgents
+
+from flexprod.mes.api import create_mes_app
+from flexprod.mes.executor import Mes
+from flexprod.mes.store import OrderStore
+from flexprod.model import load_description
+from flexprod.plant.service import create_control_app
+from flexprod.plant.simulator import SimulatedPlant
+from flexprod.twin.view import twin_from_description
+
+
+@pytest.fixture
+def api(tmp_path: Path) -> Iterator[tuple[TestClient, SimulatedPlant]]:
+    desc = load_description()
+    sim = SimulatedPlant(desc)
+    http = httpx.AsyncClient(transport=httpx.ASGITransport(app=create_control_app(sim)),
+                             base_url=CONTROL)
+    mes = Mes(OrderStore(tmp_path / "mes.db"), twin_from_description(desc, CONTROL),
+              ScriptedAgents(), http=http)
+    with TestClient(create_mes_app(mes)) as client:
+        yield client, sim
+    mes.store.close()
+
+
+def _until_done(client: TestClient, order_id: int) -> dict[str, Any]:
+    deadline = time.monotonic() + 30
+    while True:
+        body = client.get(f"/orders/{order_id}").json()
+        if body["state"] not in ("received", "planned", "running"):
+            return body
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+
+
+def test_submit_list_get_an_order(api: tuple[TestClient, SimulatedPlant]) -> None:
+    client, _ = api
+    resp = client.post("/orders", json={"task": "produce a steel sheet with a hole"})
+    assert resp.status_code == 201
+    order_id = resp.json()["id"]
+    detail = _until_done(client, order_id)
+    assert detail["state"] == "done"
+    assert len(detail["steps"]) == 9 and len(detail["calls"]) == 29
+    assert detail["summary"]["workpiece"]["features"] == ["drilled"]
+    assert [o["id"] for o in client.get("/orders").json()] == [order_id]
+    assert client.get("/orders", params={"state": "held"}).json() == []
+    events = client.get(f"/orders/{order_id}/events", params={"since": 5}).json()["events"]
+    assert events and all(e["id"] > 5 for e in events)
+    stats = client.get("/stats").json()
+    assert stats["orders"] == {"done": 1} and stats["calls"] == 29
+    assert stats["makespan_s"] == detail["summary"]["makespan_s"] > 0
+    assert stats["modules_held"] == {}
+
+
+def test_errors_are_precise(api: tuple[TestClient, SimulatedPlant]) -> None:
+    client, _ = api
+    assert client.get("/orders/99").status_code == 404
+    assert client.get("/orders/99").json()["error"]["type"] == "not_found"
+    assert client.post("/orders", json={"task": ""}).status_code == 422
+    assert client.post("/orders", json={"task": "x", "bogus": 1}).status_code == 422
+    assert client.get("/orders", params={"state": "nonsense"}).status_code == 409
+    done = client.post("/orders", json={"task": "produce a steel sheet with a hole"}).json()
+    _until_done(client, done["id"])
+    resp = client.post(f"/orders/{done['id']}/cancel")
+    assert resp.status_code == 409 and "already done" in resp.json()["error"]["message"]
+
+
+def test_skill_services_run_one_skill_each(api: tuple[TestClient, SimulatedPlant]) -> None:
+    client, sim = api
+    s1 = client.post("/storage_1/skills/S1", json={"workpiece": "wp-alu-2"})
+    assert s1.status_code == 200, s1.text
+    assert s1.json()["state"] == "done"
+    assert sim.state.places["storage_1"]["port"] == "wp-alu-2"
+    t1 = client.post("/robotino_7/skills/T1", json={"from": "storage_1", "to": "painting_1"})
+    assert t1.json()["state"] == "done"
+    assert [c["functionality"] for c in t1.json()["call_records"]] == \
+        ["move_dock", "load", "undock", "move_dock", "unload"]  # the paper's Table 3
+    assert sim.state.places["painting_1"]["port"] == "wp-alu-2"
+    assert t1.json()["workpiece"]["location"] == {"module": "painting_1", "place": "port"}
+    bad = client.post("/cnc_1/skills/Z9", json={})
+    assert bad.status_code == 409 and "no skill" in bad.json()["error"]["message"]
+    kinds = {o["kind"] for o in client.get("/orders").json()}
+    assert kinds == {"skill"}
