@@ -1,0 +1,215 @@
+"""The benchmark harness: every case N times, each in a fresh plant, through the whole stack.
+
+An :class:`Executor` runs one case once and reports what the plant and the MES saw
+(:class:`Execution`); the harness judges it (:func:`flexprod.bench.judge.judge`), also judges
+the agent's first-round plan on paper (:mod:`flexprod.bench.skillsim`) to show what the
+verifier's repair changed, and collects :class:`~flexprod.bench.results.RunResult` records.
+The real executor (:class:`flexprod.bench.stack_executor.StackExecutor`) resets a simulated
+plant in instant time, sends the task to the MES over HTTP and reads ``GET /state`` and
+``GET /events`` afterwards; tests plug in others.
+
+Several jobs run in threads, each with its own executor (its own plant and MES), so runs never
+share a plant.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from flexprod.bench.judge import Observation, judge
+from flexprod.bench.results import RoundRates, RunResult
+from flexprod.bench.skillsim import simulate_plan
+from flexprod.bench.suite import Case, case_stock
+from flexprod.errors import FlexprodError
+from flexprod.model.description import PlantDescription, WorkpieceSpec
+from flexprod.model.semantics import initial_state
+from flexprod.model.state import PlantState, WorkpieceState
+
+__all__ = [
+    "Execution",
+    "Executor",
+    "ExecutorFactory",
+    "FirstPlan",
+    "planner_optimum",
+    "run_bench",
+    "run_case",
+]
+
+
+@dataclass
+class FirstPlan:
+    """The manager's first answer, before any verifier feedback."""
+
+    outcome: str  # planned | refused | unreadable
+    steps: list[dict[str, Any]] = field(default_factory=list)
+    workpiece: str | None = None
+
+
+@dataclass
+class Execution:
+    """What one run of a case produced, as the plant and the MES report it."""
+
+    outcome: str  # done | refused | failed | held | error
+    final_state: PlantState
+    events: list[dict[str, Any]]
+    reason: str | None = None
+    product: str | None = None
+    plan: list[str] = field(default_factory=list)  # skill ids of the executed steps
+    rounds: int = 1
+    llm_calls: int = 0
+    tokens_in: int = 0
+    tokens_out: int = 0
+    first_plan: FirstPlan | None = None
+    latency_ms: float = 0.0
+    makespan_s: float | None = None
+
+
+class Executor(Protocol):
+    """Runs one case once in a fresh plant with the given stock."""
+
+    backend: str
+
+    def execute(self, case: Case, stock: list[WorkpieceSpec]) -> Execution: ...
+
+    def close(self) -> None: ...
+
+
+#: makes an executor for a backend; called once per job, in the job's thread
+ExecutorFactory = Callable[[str], Executor]
+
+
+def _initial(plant: PlantDescription, stock: list[WorkpieceSpec]) -> PlantState:
+    return initial_state(plant.model_copy(update={"stock": stock}))
+
+
+def planner_optimum(case: Case, plant: PlantDescription) -> int | None:
+    """The built-in planner's fewest steps for the case (for cases without ``min_steps``)."""
+    if case.expect.outcome != "done":
+        return None
+    try:
+        from flexprod.agents.planner import minimal_steps
+        from flexprod.twin.view import twin_from_description
+    except ImportError:  # pragma: no cover - the agents layer is part of the package
+        return None
+    state = _initial(plant, case_stock(case, plant))
+    return minimal_steps(case.task, twin_from_description(plant, "http://127.0.0.1:0"), state)
+
+
+def _first_round(case: Case, plant: PlantDescription, stock: list[WorkpieceSpec],
+                 first: FirstPlan, optimum: int | None) -> RoundRates:
+    start = _initial(plant, stock)
+    initial = {k: WorkpieceState.from_dict(w.to_dict()) for k, w in start.workpieces.items()}
+    if first.outcome == "unreadable":
+        obs = Observation("failed", start, [], initial, reason="the answer could not be read")
+    elif first.outcome != "planned":
+        obs = Observation("refused", start, [], initial)
+    else:
+        sim = simulate_plan(plant, start, first.steps, first.workpiece)
+        obs = Observation("failed" if sim.error else "done", sim.state, sim.events, initial,
+                          steps=len(first.steps), product=sim.product, reason=sim.error)
+        if sim.error:
+            obs.events = [*sim.events, {"kind": "refused", "module": None,
+                                        "functionality": None, "message": sim.error}]
+    v = judge(case, plant, obs, optimum)
+    return RoundRates(executable=v.executable, solved=v.solved, minimal=v.minimal)
+
+
+def run_case(executor: Executor, case: Case, plant: PlantDescription, sample: int,
+             optimum: int | None = None) -> RunResult:
+    """Run one case once and judge it; a failure of the run is recorded, not raised."""
+    stock = case_stock(case, plant)
+    start = _initial(plant, stock)
+    initial = {k: WorkpieceState.from_dict(w.to_dict()) for k, w in start.workpieces.items()}
+    result = RunResult(case_id=case.id, sample=sample, backend=executor.backend,
+                       tags=list(case.tags), expected=case.expect.outcome, outcome="error")
+    t0 = time.perf_counter()
+    try:
+        ex = executor.execute(case, stock)
+    except FlexprodError as exc:
+        result.latency_ms = round((time.perf_counter() - t0) * 1000, 3)
+        result.reasons = [f"the run failed: {exc}"]
+        result.min_steps = case.expect.min_steps or optimum
+        return result
+    obs = Observation(outcome=ex.outcome, final_state=ex.final_state, events=ex.events,
+                      initial=initial, steps=len(ex.plan), product=ex.product, reason=ex.reason)
+    verdict = judge(case, plant, obs, optimum)
+    result.outcome = ex.outcome
+    result.executable, result.solved, result.minimal = (verdict.executable, verdict.solved,
+                                                        verdict.minimal)
+    result.steps, result.min_steps = verdict.steps, verdict.min_steps
+    result.product, result.reasons = verdict.product, verdict.reasons
+    result.rounds, result.plan = ex.rounds, list(ex.plan)
+    result.latency_ms = ex.latency_ms or round((time.perf_counter() - t0) * 1000, 3)
+    result.llm_calls, result.tokens_in, result.tokens_out = (ex.llm_calls, ex.tokens_in,
+                                                             ex.tokens_out)
+    result.makespan_s = ex.makespan_s
+    if ex.first_plan is not None:
+        result.first_round = _first_round(case, plant, stock, ex.first_plan, verdict.min_steps)
+    return result
+
+
+def run_bench(cases: list[Case], plant: PlantDescription, backends: list[str],
+              make_executor: ExecutorFactory, *, samples: int = 1, jobs: int = 1,
+              on_run: Callable[[RunResult], None] | None = None) -> list[RunResult]:
+    """Run every case ``samples`` times per backend on ``jobs`` executors; results in order.
+
+    Raises the first error that kept an executor from starting (the harness failed); a run
+    that fails on its own is recorded in its result.
+    """
+    optima = {c.id: (c.expect.min_steps if c.expect.min_steps is not None
+                     else planner_optimum(c, plant)) for c in cases}
+    work: list[tuple[int, str, Case, int]] = []
+    for backend in backends:
+        for case in cases:
+            for sample in range(samples):
+                work.append((len(work), backend, case, sample))
+    results: list[RunResult | None] = [None] * len(work)
+    lock = threading.Lock()
+    errors: list[BaseException] = []
+
+    for backend in backends:
+        todo: queue.Queue[tuple[int, str, Case, int]] = queue.Queue()
+        for item in work:
+            if item[1] == backend:
+                todo.put(item)
+
+        def worker(backend: str = backend,
+                   todo: queue.Queue[tuple[int, str, Case, int]] = todo) -> None:
+            try:
+                executor = make_executor(backend)
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller below
+                with lock:
+                    errors.append(exc)
+                return
+            try:
+                while not errors:
+                    try:
+                        index, _, case, sample = todo.get_nowait()
+                    except queue.Empty:
+                        return
+                    res = run_case(executor, case, plant, sample, optima[case.id])
+                    with lock:
+                        results[index] = res
+                    if on_run is not None:
+                        on_run(res)
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller below
+                with lock:
+                    errors.append(exc)
+            finally:
+                executor.close()
+
+        count = max(1, min(jobs, todo.qsize()))
+        threads = [threading.Thread(target=worker, name=f"bench-{backend}-{i}", daemon=True)
+                   for i in range(count)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        if errors:
+            raise errors[0]
+    return [r for r in results if r is not None]

@@ -1,0 +1,214 @@
+"""Run a case through the whole stack: a fresh plant, the MES, the agents, HTTP.
+
+One :class:`StackExecutor` owns one :class:`flexprod.stack.Stack` (plant control services,
+AAS server and MES on free loopback ports, the plant in instant time) for one backend. A run
+resets the plant over HTTP (``POST /admin/reset`` with the case's stock), submits the task to
+the MES (``POST /orders``), waits for the order to finish, and reads the plant's truth
+(``GET /state``, ``GET /events``) and the MES's record (``GET /orders/{id}``).
+
+What the agents' backend was sent and answered (LLM calls, tokens, the manager's first-round
+answer before any repair) is read from the backend's transcript, which the stack's MES holds
+in this process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from flexprod.bench.harness import Execution, Executor, ExecutorFactory, FirstPlan
+from flexprod.bench.suite import Case
+from flexprod.errors import FlexprodError, MesError, ParseError
+from flexprod.model.description import PlantDescription, WorkpieceSpec
+from flexprod.model.state import PlantState
+
+__all__ = ["StackExecutor", "make_factory"]
+
+#: order states after which nothing more happens
+FINISHED = ("done", "refused", "failed", "held", "cancelled")
+
+
+@contextlib.contextmanager
+def _http(what: str) -> Iterator[None]:
+    """The one place where httpx errors of the harness become ours."""
+    try:
+        yield
+    except httpx.HTTPStatusError as exc:
+        raise MesError(f"{what}: HTTP {exc.response.status_code}: "
+                       f"{exc.response.text[:300]}") from exc
+    except httpx.HTTPError as exc:
+        raise MesError(f"{what}: {exc}") from exc
+
+
+class StackExecutor:
+    """Runs cases one at a time on its own stack (see the module doc)."""
+
+    def __init__(self, backend: str, description: PlantDescription, *,
+                 plant_path: str | Path | None = None, timeout_s: float = 120.0) -> None:
+        self.backend = backend
+        self.description = description
+        self.timeout_s = timeout_s
+        self._plant_path = plant_path
+        self.stack = self._start()
+        self.client = httpx.Client(timeout=httpx.Timeout(timeout_s, connect=10.0))
+
+    def _start(self) -> Any:
+        from flexprod.stack import Stack
+
+        stack = Stack(plant=self._plant_path, time_scale="instant", agent=self.backend)
+        try:
+            self.urls = stack.start()
+        except FlexprodError as exc:
+            raise MesError(f"the stack for {self.backend} did not start: {exc}") from exc
+        return stack
+
+    def _restart(self) -> None:
+        """A fresh stack: an order that ended held (or hung) keeps its workpiece claimed in
+        the MES, which would leak into the next run."""
+        self.stack.stop()
+        self.stack = self._start()
+
+    # --- the agents' transcript --------------------------------------------------------
+
+    def _backend(self) -> Any:
+        """The agents' shared backend (``LayerAgents.backend_object``), or None."""
+        agents = getattr(self.stack.mes, "agents", None)
+        found = getattr(agents, "backend_object", None)
+        return found if hasattr(found, "transcript") else None
+
+    def _transcript(self) -> list[Any]:
+        backend = self._backend()
+        return list(getattr(backend, "transcript", []) or [])
+
+    def _is_planner(self) -> bool:
+        try:
+            from flexprod.agents.backends import PlannerBackend
+        except ImportError:  # pragma: no cover
+            return self.backend == "planner"
+        return isinstance(self._backend(), PlannerBackend)
+
+    def _first_plan(self, task: str, entries: list[Any], detail: dict[str, Any],
+                    start: PlantState) -> FirstPlan | None:
+        """The manager's first answer of this run, read as the manager reads it."""
+        plan = detail.get("plan") or {}
+        if self._is_planner():
+            if plan.get("outcome") == "planned":
+                return FirstPlan("planned", list(plan.get("steps", [])), plan.get("workpiece"))
+            return FirstPlan("refused")
+        if not entries:
+            return None
+        from flexprod.agents.parsing import parse_process_answer
+
+        try:
+            parsed = parse_process_answer(str(entries[0].answered))
+        except ParseError:
+            return FirstPlan("unreadable")
+        if parsed.refused:
+            return FirstPlan("refused")
+        workpiece = plan.get("workpiece") or detail.get("workpiece")
+        if workpiece is None:
+            from flexprod.agents.planner import plan_task
+            from flexprod.twin.view import twin_from_description
+
+            ref = plan_task(task, twin_from_description(self.description, "http://x"), start)
+            workpiece = ref.workpiece
+        from flexprod.agents.manager import complete_steps
+
+        steps = complete_steps(self.description, start, parsed, workpiece)
+        return FirstPlan("planned", [s.model_dump(mode="json") for s in steps], workpiece)
+
+    # --- one run -----------------------------------------------------------------------
+
+    def execute(self, case: Case, stock: list[WorkpieceSpec]) -> Execution:
+        """Reset the plant with ``stock``, run the case's task as an order, read the result.
+
+        After an order that did not end done or refused, or a run that failed, the stack is
+        started afresh, so that nothing of this run reaches the next one.
+        """
+        try:
+            execution = self._execute(case, stock)
+        except FlexprodError:
+            self._restart()
+            raise
+        if execution.outcome not in ("done", "refused"):
+            self._restart()
+        return execution
+
+    def _execute(self, case: Case, stock: list[WorkpieceSpec]) -> Execution:
+        control, mes = self.urls.control_url, self.urls.mes_url
+        before = len(self._transcript())
+        with _http("reset the plant"):
+            reset = self.client.post(f"{control}/admin/reset",
+                                     json={"stock": [w.model_dump(mode="json") for w in stock]})
+            reset.raise_for_status()
+        start = PlantState.from_dict(reset.json())
+        t0 = time.perf_counter()
+        with _http("submit the order"):
+            sub = self.client.post(f"{mes}/orders", json={"task": case.task})
+            sub.raise_for_status()
+        order_id = sub.json()["id"]
+        deadline = t0 + self.timeout_s
+        pause, seen = 0.002, 0
+        while True:  # follow the order's progress (light), then read its record once
+            with _http(f"follow order {order_id}"):
+                got = self.client.get(f"{mes}/orders/{order_id}/events",
+                                      params={"since": seen})
+                got.raise_for_status()
+            progress = got.json()
+            seen = max([seen, *(int(e.get("id", 0)) for e in progress.get("events", []))])
+            if progress["state"] in FINISHED:
+                break
+            if time.perf_counter() > deadline:
+                raise MesError(f"order {order_id} did not finish within {self.timeout_s:g} s "
+                               f"(state {progress['state']})")
+            time.sleep(pause)
+            pause = min(pause * 1.5, 0.02)
+        latency_ms = round((time.perf_counter() - t0) * 1000, 3)
+        with _http(f"read order {order_id}"):
+            got = self.client.get(f"{mes}/orders/{order_id}")
+            got.raise_for_status()
+        detail = got.json()
+        with _http("read the plant"):
+            state_r = self.client.get(f"{control}/state")
+            state_r.raise_for_status()
+            events_r = self.client.get(f"{control}/events")
+            events_r.raise_for_status()
+        dump = state_r.json()
+        entries = self._transcript()[before:]
+        llm = [] if self._is_planner() else entries
+        steps = detail.get("steps") or []
+        plan = detail.get("plan") or {}
+        return Execution(
+            outcome=str(detail["state"]),
+            final_state=PlantState.from_dict(dump),
+            events=[e for e in events_r.json() if isinstance(e, dict)],
+            reason=detail.get("reason"),
+            product=detail.get("workpiece"),
+            plan=[str(s["skill"]) for s in steps if s.get("state") == "done"],
+            rounds=int(plan.get("rounds") or (1 if plan else 0)),
+            llm_calls=len(llm),
+            tokens_in=sum(int(getattr(e, "tokens_in", 0) or 0) for e in llm),
+            tokens_out=sum(int(getattr(e, "tokens_out", 0) or 0) for e in llm),
+            first_plan=self._first_plan(case.task, entries, detail, start),
+            latency_ms=latency_ms,
+            makespan_s=dump.get("makespan_s"),
+        )
+
+    def close(self) -> None:
+        self.client.close()
+        self.stack.stop()
+
+
+def make_factory(description: PlantDescription, *, plant_path: str | Path | None = None,
+                 timeout_s: float = 120.0) -> ExecutorFactory:
+    """The executor factory ``flexprod bench`` uses: one stack per job and backend."""
+
+    def factory(backend: str) -> Executor:
+        return StackExecutor(backend, description, plant_path=plant_path, timeout_s=timeout_s)
+
+    return factory
