@@ -200,3 +200,22 @@ def test_operator_repairs_a_wrong_url(twin: TwinPlant, desc: PlantDescription) -
     plan = OperatorAgent(scripted).plan(step, twin, state)
     assert plan.rounds == 2 and [c.action for c in plan.calls][-1] == "unload"
     assert "is not a URL the digital twin holds" in scripted.transcript[1].sent
+
+
+def test_a_server_without_json_schema_still_plans_in_plain_text(fake_openai: FakeOpenAI,
+                                                               twin: TwinPlant,
+                                                               state: PlantState) -> None:
+    """The server answers 400 to ``response_format``: the manager goes on in plain text."""
+    fake_openai.reject_schema = True
+    wrong = "{(S1) – (T1) – (M1) – (T1) – (I3) – (T1) – (S2)}"  # skips I1 (rule R3)
+    right = "{(S1) – (T1) – (I1) – (T1) – (M1) – (T1) – (I3) – (T1) – (S2)}"
+    fake_openai.answers = [wrong, right]
+    agent = ManagerAgent(backend(fake_openai))
+    plan = agent.plan("produce a steel sheet with a hole", twin, state)
+    assert plan.outcome == "planned" and plan.rounds == 2, plan.reason
+    assert [s.skill for s in plan.steps] == right.strip("{}").replace("(", "").replace(
+        ")", "").split(" – ")
+    sent = fake_openai.requests
+    assert len(sent) == 3 and "response_format" in sent[0]
+    assert all("response_format" not in r for r in sent[1:])  # asked once, then never again
+    assert not any(e.structured for e in agent.backend.transcript)

@@ -124,3 +124,89 @@ def test_fetch_state_reads_every_status_url(twin: TwinPlant, state: PlantState) 
     with httpx.Client(transport=httpx.MockTransport(down)) as client, \
             pytest.raises(TwinConnectionError, match="cannot read the status"):
         fetch_state(twin, client)
+
+
+def _calls(twin: TwinPlant, module: str, spec: list[tuple[str, dict[str, object]]]
+           ) -> list[FunctionalityCall]:
+    return [FunctionalityCall(step=i, action=a, params=dict(p), url=twin.url(module, a) or "")
+            for i, (a, p) in enumerate(spec, start=1)]
+
+
+def test_verifier_reports_unnecessary_calls(desc: PlantDescription, twin: TwinPlant,
+                                            state: PlantState) -> None:
+    state = apply_call(desc, state, "storage_1", "retrieve", {"slot": "A1"}).state
+    step = SkillStep(skill="T1", module="robotino_7",
+                     params={"from": "storage_1", "to": "painting_1"})
+    minimal: list[tuple[str, dict[str, object]]] = [
+        ("move_dock", {"target": "storage_1"}), ("load", {}), ("undock", {}),
+        ("move_dock", {"target": "painting_1"}), ("unload", {})]
+    assert verify_operator(twin, state, step, _calls(twin, "robotino_7", minimal)) == []
+    extra = _calls(twin, "robotino_7", [*minimal, ("undock", {})])
+    violations = verify_operator(twin, state, step, extra)
+    assert len(violations) == 1 and violations[0].startswith("R7 ")
+    assert "call 6 (undock) is unnecessary" in violations[0]
+    # the check can be switched off (an executor that tolerates harmless extra calls)
+    assert verify_operator(twin, state, step, extra, necessary=False) == []
+
+
+def test_an_unnecessary_pair_of_calls_is_reported_by_count(desc: PlantDescription,
+                                                           twin: TwinPlant,
+                                                           state: PlantState) -> None:
+    cur = apply_call(desc, state, "storage_1", "retrieve", {"slot": "A1"}).state
+    t1 = SkillStep(skill="T1", module="robotino_7", params={"from": "storage_1", "to": "cnc_1"})
+    for call in OperatorAgent().plan(t1, twin, cur).calls:
+        cur = apply_call(desc, cur, "robotino_7", call.action, call.params).state
+    step = SkillStep(skill="M1", module="cnc_1")
+    spec: list[tuple[str, dict[str, object]]] = [
+        ("clamp", {}), ("close_door", {}), ("open_door", {}), ("close_door", {}),
+        ("select_tool", {"tool": "drill"}), ("start_spindle", {}), ("drill", {}),
+        ("stop_spindle", {}), ("open_door", {}), ("unclamp", {})]
+    violations = verify_operator(twin, cur, step, _calls(twin, "cnc_1", spec))
+    assert violations == ["R7 (A production process contains only the steps that are necessary "
+                          "for the task.): the plan has 10 calls, but the skill needs only 8"]
+
+
+def test_an_llm_operator_repairs_unnecessary_calls(desc: PlantDescription, twin: TwinPlant,
+                                                   state: PlantState) -> None:
+    from flexprod.agents.backends import ScriptedBackend
+
+    state = apply_call(desc, state, "storage_1", "retrieve", {"slot": "A1"}).state
+    step = SkillStep(skill="T1", module="robotino_7",
+                     params={"from": "storage_1", "to": "painting_1"})
+
+    def answer(names: list[tuple[str, str]]) -> str:
+        return "\n".join(f'({i}) {d}. Call the functionality "{a}" using the URL '
+                        f'"{twin.url("robotino_7", a)}".' for i, (a, d) in enumerate(names, 1))
+
+    good = [("move_dock", "Move to the storage module and dock"), ("load", "Load"),
+            ("undock", "Undock"), ("move_dock", "Move to the painting module and dock"),
+            ("unload", "Unload")]
+    scripted = ScriptedBackend([answer([*good, ("undock", "Undock again")]), answer(good)])
+    plan = OperatorAgent(scripted).plan(step, twin, state)
+    assert plan.rounds == 2 and len(plan.calls) == 5
+    assert "call 6 (undock) is unnecessary" in scripted.transcript[1].sent
+
+
+def test_a_check_already_passed_is_done_again(desc: PlantDescription, twin: TwinPlant,
+                                              state: PlantState) -> None:
+    cur = apply_call(desc, state, "storage_1", "retrieve", {"slot": "A1"}).state
+    cur.workpieces["wp-steel-1"].checks.append("quality_tested")
+    t1 = SkillStep(skill="T1", module="robotino_7",
+                   params={"from": "storage_1", "to": "inspection_1"})
+    for call in OperatorAgent().plan(t1, twin, cur).calls:
+        cur = apply_call(desc, cur, "robotino_7", call.action, call.params).state
+    step = SkillStep(skill="I3", module="inspection_1")
+    calls = OperatorAgent().plan(step, twin, cur).calls
+    assert [c.action for c in calls] == ["test_quality"]
+    # a process step on a workpiece that already has the feature: polishing again
+    cur.workpieces["wp-steel-1"].features.append("polished")
+    t1 = SkillStep(skill="T1", module="robotino_7",
+                   params={"from": "inspection_1", "to": "cnc_1"})
+    for call in OperatorAgent().plan(t1, twin, cur).calls:
+        cur = apply_call(desc, cur, "robotino_7", call.action, call.params).state
+    m3 = SkillStep(skill="M3", module="cnc_1")
+    assert "polish" in [c.action for c in OperatorAgent().plan(m3, twin, cur).calls]
+    lazy = [FunctionalityCall(step=i, action=a, url=twin.url("cnc_1", a) or "")
+            for i, a in enumerate(["clamp", "unclamp"], start=1)]
+    problems = verify_operator(twin, cur, m3, lazy)
+    assert problems == ["M3 must be carried out again, but the plan never calls polish"]

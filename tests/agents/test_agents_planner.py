@@ -64,7 +64,8 @@ def test_material_limits_refuse_with_the_limit_named(twin: TwinPlant, state: Pla
 def test_unknown_material_is_refused(twin: TwinPlant, state: PlantState, material: str) -> None:
     result = plan_task(f"drill a hole into a {material} sheet", twin, state)
     assert not result.planned
-    assert material in (result.reason or "") and "not a material of this plant" in result.reason
+    reason = result.reason or ""
+    assert material in reason and "not a material of this plant" in reason
 
 
 def test_out_of_stock_is_refused(twin: TwinPlant, state: PlantState) -> None:

@@ -72,7 +72,7 @@ class OperatorAgent:
         start = time.perf_counter()
         if isinstance(self.backend, PlannerBackend):
             calls = search_calls(twin, state, step)
-            problems = verify_operator(twin, state, step, calls)
+            problems = verify_operator(twin, state, step, calls, minimal=len(calls))
             self.backend.record(f"{step.skill} on {step.module} {step.params}",
                                 "; ".join(c.action for c in calls), time.perf_counter() - start)
             if problems:  # a planner bug: never let it through

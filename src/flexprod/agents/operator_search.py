@@ -17,6 +17,7 @@ from the skill's kind (docs/architecture.md):
 from __future__ import annotations
 
 import itertools
+import re
 from collections import deque
 from collections.abc import Callable
 from typing import Any
@@ -34,7 +35,8 @@ from flexprod.model.semantics import apply_call, handover_ready
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant
 
-__all__ = ["call_description", "describe_goal", "goal_test", "search_calls", "workpiece_of"]
+__all__ = ["call_description", "describe_goal", "effect_calls", "goal_test", "search_calls",
+           "workpiece_of"]
 
 _MAX_NODES = 20000
 
@@ -89,6 +91,32 @@ def goal_test(plant: PlantDescription, state: PlantState,
                 and handover_ready(plant, s, mod.id))
 
     return done
+
+
+_ADDS = re.compile(r"add_(?:feature|check)\(\s*['\"](\w+)['\"]\s*\)")
+
+
+def effect_calls(plant: PlantDescription, state: PlantState, step: SkillStep) -> frozenset[str]:
+    """Functionalities of which one must be called when the workpiece already has what a
+    check or process skill adds: a quality test after reprocessing, polishing *again*.
+
+    Empty when the skill's goal does not already hold (reaching it calls one anyway)."""
+    mod = plant.module(step.module)
+    skill = mod.skill(step.skill) if mod else None
+    if mod is None or skill is None or skill.kind not in ("check", "process"):
+        return frozenset()
+    wp_id = workpiece_of(plant, state, step)
+    wp = state.workpieces.get(wp_id) if wp_id else None
+    adds = set(skill.adds_features) | set(skill.adds_checks)
+    if wp is None or not adds or not adds <= set(wp.features) | set(wp.checks):
+        return frozenset()
+    out = set()
+    for name in skill.realised_by:
+        func = mod.functionality(name)
+        if func is not None and any(m in adds for e in func.effects
+                                    for m in _ADDS.findall(e.expr)):
+            out.add(name)
+    return frozenset(out)
 
 
 def describe_goal(plant: PlantDescription, step: SkillStep) -> str:
@@ -195,10 +223,11 @@ def search_calls(twin: TwinPlant, state: PlantState, step: SkillStep) -> list[Fu
     funcs = [f for name in dict.fromkeys(skill.realised_by)
              if (f := mod.functionality(name)) is not None]
     chain = None
+    must = effect_calls(plant, state, step)
     for restrict in (hints, None):  # the modules the step names first, then any module
         moves = [(f, p) for f in funcs for p in _param_sets(f, plant, restrict)]
         chain = _bfs(plant, state, mod, moves, goal, wp_id,
-                     _MAX_NODES if restrict is not None else _MAX_NODES // 10)
+                     _MAX_NODES if restrict is not None else _MAX_NODES // 10, must)
         if chain is not None or not any(p.type == "module" for f in funcs
                                         for p in f.parameters):
             break
@@ -221,19 +250,21 @@ def search_calls(twin: TwinPlant, state: PlantState, step: SkillStep) -> list[Fu
 
 def _bfs(plant: PlantDescription, state: PlantState, mod: ModuleSpec,
          moves: list[tuple[FunctionalitySpec, dict[str, Any]]],
-         goal: Callable[[PlantState], bool], wp_id: str, max_nodes: int = _MAX_NODES
+         goal: Callable[[PlantState], bool], wp_id: str, max_nodes: int = _MAX_NODES,
+         must: frozenset[str] = frozenset()
          ) -> list[tuple[FunctionalitySpec, dict[str, Any]]] | None:
-    """Breadth-first search for the fewest calls reaching the goal."""
+    """Breadth-first search for the fewest calls reaching the goal (with one of ``must``
+    called on the way, if given)."""
     def others(st: PlantState) -> list[tuple[str, str, str]]:
         return [(m, p, h) for m, places in st.places.items() for p, h in places.items()
                 if h is not None and h != wp_id]
 
     fixed = others(state)  # an operator never moves another workpiece out of its way
-    start_key = _key(state, mod.id, wp_id)
+    start_key = (_key(state, mod.id, wp_id), not must)
     parents: dict[_Key, tuple[_Key, FunctionalitySpec, dict[str, Any]] | None] = {start_key: None}
     states = {start_key: state}
     queue = deque([start_key])
-    found: _Key | None = start_key if goal(state) else None
+    found: _Key | None = start_key if goal(state) and not must else None
     while queue and found is None and len(parents) < max_nodes:
         key = queue.popleft()
         cur = states.pop(key)
@@ -242,11 +273,12 @@ def _bfs(plant: PlantDescription, state: PlantState, mod: ModuleSpec,
                 res = apply_call(plant, cur, mod.id, func.name, params)
             except PlantError:
                 continue
-            nkey = _key(res.state, mod.id, wp_id)
+            called = bool(key[1]) or func.name in must
+            nkey = (_key(res.state, mod.id, wp_id), called)
             if nkey in parents or others(res.state) != fixed:
                 continue
             parents[nkey] = (key, func, res.params)
-            if goal(res.state):
+            if called and goal(res.state):
                 found = nkey
                 break
             states[nkey] = res.state

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from flexprod.agents.task import TaskRequest, read_task
@@ -33,6 +33,7 @@ __all__ = [
     "material_limit_reason",
     "minimal_steps",
     "plan_task",
+    "rework_features",
     "stock",
     "target_candidates",
 ]
@@ -109,6 +110,7 @@ class _Node:
     fresh: frozenset[str]  # checks passed after the last processing step
     processed: bool
     done: bool
+    redone: frozenset[str] = frozenset()  # features of the task's rework done again
 
 
 class SkillSearch:
@@ -116,8 +118,9 @@ class SkillSearch:
 
     def __init__(self, plant: PlantDescription, wp: WorkpieceState, home: ModuleSpec,
                  target: frozenset[str], target_checks: frozenset[str], ship: bool,
-                 state: PlantState | None = None):
+                 state: PlantState | None = None, rework: frozenset[str] = frozenset()):
         self.plant = plant
+        self.rework = rework & frozenset(wp.features)
         self.wp = wp
         self.home = home
         self.target = target
@@ -148,6 +151,7 @@ class SkillSearch:
 
     def _goal(self, node: _Node) -> bool:
         return (node.features == self.target and self.target_checks <= node.checks
+                and self.rework <= node.redone
                 and (not node.processed or self.after <= node.fresh))
 
     def _useful_at(self, mod: ModuleSpec, node: _Node) -> bool:
@@ -155,7 +159,7 @@ class SkillSearch:
             if skill.kind == "store" and "store" in self.end_kinds:
                 return True
             if skill.kind == "process" and set(skill.adds_features) <= self.target \
-                    and not set(skill.adds_features) <= node.features:
+                    and self._adds(frozenset(skill.adds_features), node):
                 return True
             if skill.kind == "check":
                 return True
@@ -170,8 +174,7 @@ class SkillSearch:
                 if skill.kind == "retrieve":
                     yield (SkillStep(skill=skill.id, module=self.home.id,
                                      params={"workpiece": self.wp.id}),
-                           _Node(self.home.id, node.features, node.checks, node.fresh,
-                                 node.processed, False))
+                           replace(node, loc=self.home.id))
             return
         here = self.plant.module(node.loc)
         assert here is not None
@@ -187,16 +190,14 @@ class SkillSearch:
                     if skill.kind == "ship" and not skill_applicable(skill, wp):
                         yield (SkillStep(skill=skill.id, module=robot.id,
                                          params={"from": node.loc}),
-                               _Node(None, node.features, node.checks, node.fresh,
-                                     node.processed, True))
+                               replace(node, loc=None, done=True))
         for robot, skill in self.transports:
             for dest in self.workplaces:
                 if dest.id == node.loc or not self._useful_at(dest, node):
                     continue
                 yield (SkillStep(skill=skill.id, module=robot.id,
                                  params={"from": node.loc, "to": dest.id}),
-                       _Node(dest.id, node.features, node.checks, node.fresh, node.processed,
-                             False))
+                       replace(node, loc=dest.id))
 
     def _apply(self, mod: ModuleSpec, skill: SkillSpec, node: _Node,
                wp: WorkpieceState) -> _Node | None:
@@ -204,28 +205,33 @@ class SkillSearch:
             return None
         if skill.kind == "store":
             if "store" in self.end_kinds and self._goal(node):
-                return _Node(mod.id, node.features, node.checks, node.fresh, node.processed, True)
+                return replace(node, loc=mod.id, done=True)
             return None
         if material_limit_reason(mod, skill, self.wp.material) is not None:
             return None
         if skill.kind == "process":
             adds = frozenset(skill.adds_features)
-            if not adds or not adds <= self.target or adds <= node.features:
+            if not adds or not adds <= self.target or not self._adds(adds, node):
                 return None
             if any(str(r.params["check"]) not in node.checks for r in self.before):
                 return None
-            added = node.features - frozenset(self.wp.features)
+            added = (node.features - frozenset(self.wp.features)) | node.redone
             for first, then in self.orders:
                 if adds & first and added & then:
                     return None
-            return _Node(mod.id, node.features | adds, node.checks, frozenset(), True, False)
+            return _Node(mod.id, node.features | adds, node.checks, frozenset(), True, False,
+                         node.redone | (adds & self.rework))
         if skill.kind == "check":
             adds = frozenset(skill.adds_checks)
             if adds <= node.checks and (adds & self.after) <= node.fresh:
                 return None
-            return _Node(mod.id, node.features, node.checks | adds, node.fresh | adds,
-                         node.processed, False)
+            return replace(node, loc=mod.id, checks=node.checks | adds,
+                           fresh=node.fresh | adds)
         return None
+
+    def _adds(self, adds: frozenset[str], node: _Node) -> bool:
+        """Whether a process step adds something: a new feature, or one to be redone."""
+        return not adds <= node.features or bool(adds & self.rework - node.redone)
 
     def search(self) -> list[SkillStep] | None:
         """The shortest plan to the goal, or ``None`` if there is none."""
@@ -312,6 +318,20 @@ def target_candidates(plant: PlantDescription, req: TaskRequest,
     return sorted(seen, key=lambda c: len(c - existing))  # stable: the branch order breaks ties
 
 
+def rework_features(plant: PlantDescription, req: TaskRequest,
+                    existing: frozenset[str]) -> frozenset[str]:
+    """Features the workpiece has that the task asks to be done again ("polish it again")."""
+    out: set[str] = set()
+    for group in req.rework_groups:
+        for sid in group:
+            feats = next((frozenset(s.adds_features) for _, s in _skill_by_id(plant, sid)[:1]),
+                         frozenset())
+            if feats and feats <= existing:
+                out |= feats
+                break
+    return frozenset(out)
+
+
 def _steps_text(plant: PlantDescription, wp: WorkpieceState, steps: list[SkillStep]) -> None:
     """Fill each step's explanation from the twin's names and descriptions."""
     for step in steps:
@@ -358,8 +378,13 @@ def plan_task(task: str, twin: TwinPlant, state: PlantState) -> PlanResult:
     plant = twin.description
     req = read_task(task, plant)
     result = PlanResult(task=task, request=req)
+    names = sorted({s.name for m in plant.modules for s in m.skills if s.kind == "process"})
+    if req.unknown_operations:
+        ops = ", ".join(repr(o) for o in dict.fromkeys(req.unknown_operations))
+        result.reason = (f"the task asks for {ops}, which no skill of this plant does (its "
+                         "processing skills: " + ", ".join(names) + ")")
+        return result
     if not req.asks_for_something:
-        names = sorted({s.name for m in plant.modules for s in m.skills if s.kind == "process"})
         result.reason = ("the task asks for nothing this plant can do (its processing skills: "
                          + ", ".join(names) + ")")
         return result
@@ -379,9 +404,10 @@ def plan_task(task: str, twin: TwinPlant, state: PlantState) -> PlanResult:
             continue
         tried.add(sig)
         cands = target_candidates(plant, req, frozenset(wp.features))
+        rework = rework_features(plant, req, frozenset(wp.features))
         for target in cands:
             steps = SkillSearch(plant, wp, home, target, target_checks, req.ship,
-                                state).search()
+                                state, rework).search()
             if steps is not None and (best is None or len(steps) < best[0]):
                 best = (len(steps), steps, wp, target)
         if best is None:
@@ -390,6 +416,12 @@ def plan_task(task: str, twin: TwinPlant, state: PlantState) -> PlanResult:
         result.reason = reasons[0] if reasons else "no valid plan under the process rules"
         return result
     _, steps, wp, target = best
+    kinds = {s.kind for step in steps if (found := plant.skill(step.skill)) for s in [found[1]]}
+    if kinds <= {"retrieve", "store"}:
+        has = ", ".join(sorted(wp.features)) or "no features"
+        result.reason = (f"nothing to do: {wp.id} already has what the task asks for ({has}); "
+                         "say what is to be done again (for example \"polish it again\")")
+        return result
     _steps_text(plant, wp, steps)
     result.steps = steps
     result.workpiece = wp.id

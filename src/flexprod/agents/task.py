@@ -5,81 +5,103 @@ such as "produce a steel nameplate and there should be a painted logo" into a
 :class:`TaskRequest`: the material, the shape, the features to add, the checks asked for,
 whether the product is a returned one and whether it is to be shipped.
 
-Nothing here is written for one plant: the words come from the twin (skills' names and
-keywords, materials' synonyms, shapes, feature names). Only generic English handling is
-built in: a light stemmer, negation words, determiners, and a short list of engineering
-materials so that "a titanium sheet" is recognised as a material the plant does not have.
-URLs in a task are removed before reading, so a task can never smuggle a URL into a plan.
+Nothing here is written for one plant. The words come from the twin:
+
+- *strong* words: skills' keywords, one-word skill names, feature names, materials and their
+  synonyms, shapes;
+- *weak* words, used only where no strong word matches: the action verb that begins a process
+  skill's name or description ("deburr the edges") and the words of a process or ship skill's
+  name, description and feature descriptions that no other skill uses ("contour", "edges");
+- *values*: the enum values of the parameters of a process skill's functionalities ("red" is a
+  colour the painting module's ``select_color`` takes), read only next to the workpiece or a
+  feature ("a red steel sheet", "coat it in red", "a blue logo", "it should be blue").
+
+Generic English handling lives in :mod:`flexprod.agents.wording`: clauses, background
+sentences ("We had problems with laser parts last week, but ..."), negation, stems, and short
+lists of generic engineering materials and manufacturing operations, so that "a titanium
+sheet" or "weld two sheets" is refused by name. URLs in a task are removed before reading, so
+a task can never smuggle a URL into a plan.
+
+Chosen behaviour where wording is ambiguous (tested in tests/agents/test_agents_wording.py):
+
+- Clauses end at sentence punctuation, commas and contrast words ("but", "however"). A clause
+  with a past-time word ("last week", "yesterday", "previously") or a past form of be/have/do
+  ("we had problems with laser parts") and no request word ("please", "need", "should",
+  "could", ...) is *background*: it asks for nothing (its material is used only if no other
+  clause names one). "This order only needs ...", "please only drill ..." overrides the
+  clauses before it.
+- A mention is negated by "no", "not", "without", "don't", "neither/nor", ... shortly before
+  it in its clause ("don't forget to drill" is not a negation).
+- A word that fits several skills ("paint", "logo") asks for one of them: the planner takes
+  the shortest plan the material allows, ties broken by the twin's order ("paint a sheet" is
+  a coat, P1; "a logo on plastic" is painted, since plastic cannot be engraved). A colour
+  ("a red sheet") is a value of the painting functionalities' parameters, so it asks for
+  paint; with "logo" it makes the logo a painted one.
+- Features are a set: "two holes" is one drilling step; one task plans one workpiece.
+- A returned product: "returned", "a customer return", "the customer sent back ...", "they
+  will send it back". The imperative "send it back" ships the product (T2); "send it to the
+  painting module" and "leave it in the storage" do not.
+- A returned product keeps its features; a mention it already has ("the nameplate") asks for
+  nothing, unless the clause says "again" or the word has the prefix "re-" ("repolish"):
+  then that step is done again. A plan that would only retrieve and store is refused.
+- A generic manufacturing operation the twin has no word for ("weld", "bend", "3D print",
+  "anodize") refuses the task and names the operation; so does an engineering material the
+  plant does not have ("titanium", "carbon fibre").
 """
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
 
+from flexprod.agents.wording import (
+    DETERMINERS,
+    GENERIC_MATERIALS,
+    GENERIC_OPERATIONS,
+    GENERIC_SHAPES,
+    MATERIAL_TAILS,
+    NEGATIONS,
+    PUNCT,
+    STOPWORDS,
+    Clause,
+    clauses,
+    negated,
+    phrase,
+    stem,
+    tokenize,
+)
 from flexprod.model.description import ModuleSpec, PlantDescription, SkillSpec
 
 __all__ = ["Occurrence", "TaskRequest", "read_task", "stem", "tokenize"]
 
-_URL = re.compile(r"\b[a-z][a-z0-9+.-]*://\S+", re.IGNORECASE)
-_TOKEN = re.compile(r"[a-z0-9]+|[.,;:!?()]")
-_PUNCT = frozenset(".,;:!?()")
-
-#: generic English: words that negate what follows them within a clause
-NEGATIONS = frozenset({"no", "not", "without", "never", "nor", "don", "doesn", "dont", "except",
-                       "none", "neither", "avoid", "omit"})
-#: words that end the scope of a negation
-_CLAUSE_BREAKS = frozenset({"and", "but", "then", "also", "with", "plus"}) | _PUNCT
-_DETERMINERS = frozenset({"a", "an", "the", "this", "that", "these", "those", "our", "my", "your",
-                          "its", "their", "his", "her", "some", "any"})
+_PUNCT = PUNCT
+_DETERMINERS = DETERMINERS
 _VERB_CONTEXT = frozenset({"and", "then", "please", "to", "be", "is", "are", "should", "must",
                            "will", "can", "also", "finally", "directly", "immediately", "get",
-                           "want", "wants", "need", "needs", "afterwards", "later"})
-_OBJECT_START = _DETERMINERS | frozenset({"it", "them", "to", "out", "off", "away", "back"})
-#: generic engineering materials, to recognise a material the plant does not have
-GENERIC_MATERIALS = frozenset({
-    "titanium", "copper", "brass", "bronze", "iron", "glass", "ceramic", "ceramics", "carbon",
-    "rubber", "leather", "paper", "cardboard", "gold", "silver", "zinc", "nickel", "tin",
-    "lead", "magnesium", "chrome", "chromium", "concrete", "stone", "marble", "granite",
-    "foam", "fabric", "cotton", "textile", "cork", "bamboo", "fiberglass", "fibreglass",
-    "kevlar", "graphite", "tungsten", "platinum", "cobalt", "porcelain", "wax", "felt",
-})
-#: generic shape nouns: the word before one of these is usually a material
-GENERIC_SHAPES = frozenset({"sheet", "plate", "board", "panel", "block", "bar", "rod", "tube",
-                            "disc", "disk", "nameplate", "sign", "blank", "piece", "workpiece"})
+                           "want", "wants", "need", "needs", "afterwards", "later", "straight",
+                           "just", "simply"})
+_OBJECT_START = _DETERMINERS | frozenset({"it", "them", "to", "out", "off", "away", "back",
+                                          "straight", "directly", "asap", "now", "today",
+                                          "immediately", "quickly", "please", "afterwards",
+                                          "urgently", "soon", "later", "too", "when", "once",
+                                          "as", "right", "if", "after"})
 _MODIFIERS = frozenset({
     "new", "small", "large", "big", "thin", "thick", "round", "square", "flat", "rectangular",
     "simple", "single", "raw", "plain", "old", "another", "one", "two", "three", "customer",
     "red", "blue", "green", "yellow", "black", "white", "grey", "gray", "orange", "purple",
     "same", "other", "second", "first", "returned", "faulty", "name", "each", "every",
+    "spare", "finished", "nice", "good", "shiny", "smooth", "sample", "test",
 })
-
-
-def stem(word: str) -> str:
-    """A light, consistent suffix stripper: ``holes``/``hole``, ``drilled``/``drill``."""
-    w = word.lower()
-    if len(w) > 4 and w.endswith("ies"):
-        w = w[:-3] + "y"
-    elif len(w) > 5 and w.endswith("ing"):
-        w = w[:-3]
-    elif len(w) > 4 and (w.endswith("ed") or (w.endswith("es") and not w.endswith("ses"))):
-        w = w[:-2]
-    elif len(w) > 3 and w.endswith("s") and not w.endswith("ss"):
-        w = w[:-1]
-    if len(w) > 3 and w.endswith("e"):
-        w = w[:-1]
-    if len(w) > 3 and w[-1] == w[-2] and w[-1] not in "aeiou":
-        w = w[:-1]
-    return w
-
-
-def tokenize(text: str) -> list[str]:
-    """Lower-case words and clause punctuation, URLs removed."""
-    return _TOKEN.findall(_URL.sub(" ", text.lower()))
-
-
-def _phrase(text: str) -> tuple[str, ...]:
-    return tuple(stem(t) for t in tokenize(text.replace("_", " ")) if t not in _PUNCT)
+#: words after which a parameter value describes the product ("in red", "should be blue")
+_VALUE_BEFORE = frozenset({"in", "be", "is", "are", "become", "becomes"})
+#: verbs whose "X back" means the product came back ("the customer sent back the nameplate");
+#: the present forms only with a subject before them ("they will send it back"), since the
+#: imperative "send it back" asks to ship the product out
+_BACK_PAST = frozenset({"sent", "shipped", "brought", "came", "gave", "given", "handed",
+                        "mailed", "returned", "posted", "is", "was", "are", "were", "got"})
+_BACK_PRESENT = frozenset({"send", "sends", "ship", "ships", "bring", "brings", "come",
+                           "comes", "give", "gives", "hand", "mail", "return", "post"})
+_SUBJECTS = frozenset({"will", "would", "customer", "customers", "they", "he", "she",
+                       "client", "clients"})
 
 
 @dataclass(frozen=True)
@@ -107,29 +129,29 @@ class TaskRequest:
     returned: bool = False
     ship: bool = False
     ship_skill: str | None = None
+    #: mentions to be done again on a product that already has them ("polish it again",
+    #: "repaint it"); each is also in ``feature_groups``
+    rework_groups: list[list[str]] = field(default_factory=list)
+    #: manufacturing operations the task asks for that no skill of the plant names
+    unknown_operations: list[str] = field(default_factory=list)
     #: human-readable notes of what was recognised (for explanations and debugging)
     notes: list[str] = field(default_factory=list)
 
     @property
     def asks_for_something(self) -> bool:
-        return bool(self.feature_groups or self.check_skills or self.ship)
+        return bool(self.feature_groups or self.check_skills or self.ship
+                    or self.unknown_operations)
 
 
-def _find(tokens: list[str], stems: list[str], phrase: tuple[str, ...]) -> list[tuple[int, int]]:
-    n = len(phrase)
+def _find(stems: list[str], phrase_: tuple[str, ...]) -> list[tuple[int, int]]:
+    n = len(phrase_)
     if n == 0:
         return []
-    return [(i, i + n) for i in range(len(stems) - n + 1) if tuple(stems[i:i + n]) == phrase]
+    return [(i, i + n) for i in range(len(stems) - n + 1) if tuple(stems[i:i + n]) == phrase_]
 
 
-def _negated(tokens: list[str], start: int) -> bool:
-    for j in range(start - 1, max(-1, start - 5), -1):
-        tok = tokens[j]
-        if tok in _CLAUSE_BREAKS:
-            return False
-        if tok in NEGATIONS or (tok == "t" and j > 0 and tokens[j - 1] in {"don", "doesn"}):
-            return True
-    return False
+def _words(text: str) -> list[str]:
+    return [t for t in tokenize(text.replace("_", " ")) if t not in _PUNCT]
 
 
 class _Vocabulary:
@@ -144,50 +166,129 @@ class _Vocabulary:
             for skill in mod.skills:
                 self.skills.setdefault(skill.id, (mod, skill))
                 words = list(skill.keywords)
-                if len(_phrase(skill.name)) == 1:  # "drilling": a skill named by one word
+                if len(phrase(skill.name)) == 1:  # "drilling": a skill named by one word
                     words.append(skill.name)
                 feature_words = [f.replace("_", " ") for f in skill.adds_features]
                 for w in [*words, *feature_words]:
-                    self._add(_phrase(w), ("skill", skill.id))
+                    self._add(self.phrases, phrase(w), ("skill", skill.id))
         for mat in plant.materials:
             for w in [mat.name, *mat.synonyms]:
-                self._add(_phrase(w), ("material", mat.name))
+                self._add(self.phrases, phrase(w), ("material", mat.name))
         for shape in plant.shapes:
-            self._add(_phrase(shape), ("shape", shape))
-        self.known_stems = {s for p in self.phrases for s in p}
+            self._add(self.phrases, phrase(shape), ("shape", shape))
+        self.weak = self._weak_words()
+        self.values = self._value_words()
+        self.known_stems = {s for p in [*self.phrases, *self.weak] for s in p}
         self.returned_skills = _returned_skill_ids(plant)
+        self.module_stems = {stem(w) for m in plant.modules
+                             for w in _words(m.name)[:1] + [m.kind, m.id]}
+        self.operations = [p for p in dict.fromkeys(phrase(o) for o in GENERIC_OPERATIONS)
+                           if p not in self.phrases and p not in self.weak]
 
-    def _add(self, phrase: tuple[str, ...], meaning: tuple[str, str]) -> None:
-        if phrase:
-            entry = self.phrases.setdefault(phrase, [])
+    @staticmethod
+    def _add(table: dict[tuple[str, ...], list[tuple[str, str]]], key: tuple[str, ...],
+             meaning: tuple[str, str]) -> None:
+        if key:
+            entry = table.setdefault(key, [])
             if meaning not in entry:
                 entry.append(meaning)
 
-    def occurrences(self, tokens: list[str]) -> list[tuple[Occurrence, list[tuple[str, str]]]]:
-        """Non-overlapping matches, longest phrase first (so "painted logo" beats "logo")."""
+    def _process_skills(self) -> list[tuple[ModuleSpec, SkillSpec]]:
+        return [(m, s) for m, s in self.skills.values() if s.kind == "process"]
+
+    def _weak_words(self) -> dict[tuple[str, ...], list[tuple[str, str]]]:
+        """Words of process skills' names and descriptions (see the module doc)."""
+        weak: dict[tuple[str, ...], list[tuple[str, str]]] = {}
+        feature_text = {f.name: f.description for f in self.plant.features}
+        owners: dict[str, set[str]] = {}
+        wanted: set[str] = set()
+        for _, skill in self.skills.values():
+            texts = [skill.name, skill.description,
+                     *(feature_text.get(f, "") for f in skill.adds_features)]
+            if skill.kind in ("process", "ship"):
+                wanted.add(skill.id)
+                for text in texts[:2]:  # the action verb that begins the name or description
+                    words = _words(text)
+                    if (skill.kind == "process" and words and words[0] not in STOPWORDS
+                            and len(words[0]) >= 3):
+                        self._add(weak, (stem(words[0]),), ("skill", skill.id))
+            for text in texts:
+                for w in _words(text):
+                    if len(w) >= 4 and w.isalpha() and w not in STOPWORDS:
+                        owners.setdefault(stem(w), set()).add(skill.id)
+        taken = {s for p in self.phrases for s in p if len(p) == 1} | {
+            s for p, means in self.phrases.items() for k, _ in means if k != "skill" for s in p}
+        for s, ids in owners.items():
+            if len(ids) == 1 and s not in taken and ids <= wanted:  # only this skill uses it
+                self._add(weak, (s,), ("skill", next(iter(ids))))
+        return {p: m for p, m in weak.items() if p not in self.phrases}
+
+    def _value_words(self) -> dict[str, list[str]]:
+        """Enum values of the parameters of process skills' functionalities → skill ids."""
+        values: dict[str, list[str]] = {}
+        for mod, skill in self._process_skills():
+            for name in skill.realised_by:
+                func = mod.functionality(name)
+                if func is None:
+                    continue
+                for par in func.parameters:
+                    for v in par.enum or []:
+                        w = str(v).lower()
+                        if len(w) >= 3 and w.isalpha() and w not in STOPWORDS:
+                            ids = values.setdefault(stem(w), [])
+                            if skill.id not in ids:
+                                ids.append(skill.id)
+        return values
+
+    def occurrences(self, tokens: list[str], reserved: set[int]
+                    ) -> list[tuple[Occurrence, list[tuple[str, str]]]]:
+        """Non-overlapping matches, longest phrase first (so "painted logo" beats "logo");
+        strong words before weak ones; value words only next to the workpiece or a feature."""
         stems = [stem(t) if t not in _PUNCT else t for t in tokens]
-        found: list[tuple[int, int, tuple[str, ...]]] = []
-        for phrase in self.phrases:
-            for s, e in _find(tokens, stems, phrase):
-                found.append((s, e, phrase))
-        found.sort(key=lambda x: (-(x[1] - x[0]), x[0]))
-        taken: set[int] = set()
+        taken = set(reserved)
         out: list[tuple[Occurrence, list[tuple[str, str]]]] = []
-        for s, e, phrase in found:
-            if any(i in taken for i in range(s, e)):
+        for table in (self.phrases, self.weak):
+            found: list[tuple[int, int, tuple[str, ...]]] = []
+            for key in table:
+                for s, e in _find(stems, key):
+                    found.append((s, e, key))
+            found.sort(key=lambda x: (-(x[1] - x[0]), x[0]))
+            for s, e, key in found:
+                if any(i in taken for i in range(s, e)):
+                    continue
+                taken.update(range(s, e))
+                out.append((Occurrence(s, e, key, negated(tokens, s)), table[key]))
+        out.sort(key=lambda x: x[0].start)
+        starts = {occ.start for occ, _ in out}
+        ends = {occ.end for occ, _ in out if any(k == "skill" for k, _ in _)}
+        for i, st in enumerate(stems):
+            if i in taken or st not in self.values:
                 continue
-            taken.update(range(s, e))
-            occ = Occurrence(s, e, phrase, _negated(tokens, s))
-            out.append((occ, self.phrases[phrase]))
+            prev = tokens[i - 1] if i > 0 else None
+            near = prev in _VALUE_BEFORE or (i + 1) in starts or i in ends or (i - 1) in ends
+            if near:
+                out.append((Occurrence(i, i + 1, (st,), negated(tokens, i)),
+                            [("skill", sid) for sid in self.values[st]]))
         out.sort(key=lambda x: x[0].start)
         return out
 
 
 def _returned_word(tokens: list[str], i: int) -> bool:
-    """ "a returned product", "a customer return" -- but not "return it to the storage"."""
+    """ "a returned product", "a customer return", "the customer sent back the nameplate" --
+    but not "return it to the storage", "on the back" or "sent back to the customer"."""
     tok = tokens[i]
     if tok == "returned":
         return True
+    if tok == "back":
+        prev = tokens[i - 1] if i > 0 else None
+        nxt = tokens[i + 1] if i + 1 < len(tokens) else None
+        if prev in _DETERMINERS or nxt in ("to", "side", "of"):
+            return False
+        for k in range(max(0, i - 4), i):
+            if tokens[k] in _BACK_PAST or (tokens[k] in _BACK_PRESENT and k > 0
+                                           and tokens[k - 1] in _SUBJECTS):
+                return True
+        return False
     return stem(tok) == "return" and i > 0 and (tokens[i - 1] in _DETERMINERS
                                                 or tokens[i - 1] == "customer")
 
@@ -205,6 +306,25 @@ def _verb_position(tokens: list[str], occ: Occurrence) -> bool:
     before_ok = prev is None or prev in _PUNCT or prev in _VERB_CONTEXT
     after_ok = nxt is None or nxt in _PUNCT or nxt in _OBJECT_START
     return before_ok and after_ok
+
+
+def _ships(tokens: list[str], occ: Occurrence, vocab: _Vocabulary) -> bool:
+    """A ship word that is not "send it back" (a return), "send it to the painting module" or
+    "leave it in the storage" (a place inside the plant)."""
+    if not _verb_position(tokens, occ):
+        return False
+    after = tokens[occ.end:occ.end + 6]
+    for j, tok in enumerate(after):
+        if tok in _PUNCT or tok in ("and", "then"):
+            break
+        if tok == "back" and _returned_word(tokens, occ.end + j):
+            return False
+        if tok in ("to", "in", "at", "into", "inside"):
+            rest = [t for t in after[j + 1:] if t not in _DETERMINERS]
+            if rest and stem(rest[0]) in vocab.module_stems:
+                return False
+            break
+    return True
 
 
 def _returned_skill_ids(plant: PlantDescription) -> set[str]:
@@ -233,48 +353,149 @@ def _vocabulary(plant: PlantDescription) -> _Vocabulary:
     return vocab
 
 
+def _clause_of(parts: list[Clause], i: int) -> int:
+    for n, c in enumerate(parts):
+        if c.start <= i < c.end:
+            return n
+    return len(parts) - 1
+
+
 def read_task(text: str, plant: PlantDescription) -> TaskRequest:
-    """Read a task text with the twin's vocabulary (see the module docstring)."""
+    """Read a task text with the twin's vocabulary (see the module doc)."""
     vocab = _vocabulary(plant)
-    tokens = tokenize(text)
-    req = TaskRequest(text=text)
+    tokens = _split_re(tokenize(text), vocab)
     returned_skills = vocab.returned_skills
-    if any(_returned_word(tokens, i) for i in range(len(tokens))):
-        req.returned = True
-        req.notes.append("the task refers to a returned product")
-    for occ, meanings in vocab.occurrences(tokens):
-        words = " ".join(tokens[occ.start:occ.end])
-        if occ.negated:
-            req.notes.append(f"ignored negated {words!r}")
-            continue
-        kinds = {k for k, _ in meanings}
-        if "material" in kinds and req.material is None:
-            req.material = next(v for k, v in meanings if k == "material")
-            req.notes.append(f"material {req.material} from {words!r}")
-        if "shape" in kinds and req.shape is None:
-            req.shape = next(v for k, v in meanings if k == "shape")
-        skill_ids = [v for k, v in meanings if k == "skill"]
-        process = [s for s in skill_ids if vocab.skills[s][1].kind == "process"]
-        checks = [s for s in skill_ids if vocab.skills[s][1].kind == "check"]
-        ships = [s for s in skill_ids if vocab.skills[s][1].kind == "ship"]
-        if process:
-            if process not in req.feature_groups:
-                req.feature_groups.append(process)
-                req.notes.append(f"{words!r} asks for one of {', '.join(process)}")
-        elif checks:
-            if any(s in returned_skills for s in checks) and not (
-                    occ.phrase == ("return",) and not _returned_word(tokens, occ.start)):
-                req.returned = True
-            for s in checks:
-                if s not in returned_skills and s not in req.check_skills:
-                    req.check_skills.append(s)
-        if ships and _verb_position(tokens, occ) and not req.ship:
-            req.ship = True
-            req.ship_skill = ships[0]
-            req.notes.append(f"{words!r} asks to ship the product ({ships[0]})")
+    returned = any(_returned_word(tokens, i) for i in range(len(tokens)))
+    # generic operations the twin has no word for ("weld", "3D print") reserve their words
+    stems = [stem(t) if t not in _PUNCT else t for t in tokens]
+    reserved: set[int] = set()
+    operations: list[tuple[int, str]] = []
+    for key in sorted(vocab.operations, key=len, reverse=True):
+        for a, b in _find(stems, key):
+            if any(i in reserved for i in range(a, b)) or (
+                    b < len(tokens) and tokens[b] in GENERIC_MATERIALS):  # "cast iron"
+                continue
+            reserved.update(range(a, b))
+            if not negated(tokens, a):
+                operations.append((a, " ".join(tokens[a:b])))
+    found = vocab.occurrences(tokens, reserved)
+
+    def asks(occ: Occurrence, meanings: list[tuple[str, str]]) -> bool:
+        return not occ.negated and any(k == "skill" and vocab.skills[v][1].kind == "process"
+                                       for k, v in meanings)
+
+    parts = clauses(tokens, {o.start for o, m in found if asks(o, m)})
+    # a clause that says "this order only needs ..." overrides the clauses before it
+    cut = max((n for n, c in enumerate(parts) if c.exclusive
+               and any(asks(o, m) and _clause_of(parts, o.start) == n for o, m in found)),
+              default=0)
+
+    def ignored(i: int, narrative_ok: bool) -> str | None:
+        n = _clause_of(parts, i)
+        if parts[n].background and not (narrative_ok and parts[n].narrative):
+            return "background"
+        if n < cut:
+            return "overridden by a later 'only'"
+        return None
+
+    def collect(narrative_ok: bool) -> TaskRequest:
+        req = TaskRequest(text=text, returned=returned)
+        if returned:
+            req.notes.append("the task refers to a returned product")
+        for pos, words in operations:
+            if ignored(pos, narrative_ok) is None:
+                req.unknown_operations.append(words)
+                req.notes.append(f"{words!r} is an operation no skill of the plant names")
+        fallback_material: str | None = None
+        last_verb: tuple[int, list[str]] | None = None  # end and options of the last mention
+        for occ, meanings in found:
+            words = " ".join(tokens[occ.start:occ.end])
+            kinds = {k for k, _ in meanings}
+            why = ignored(occ.start, narrative_ok)
+            if occ.negated:
+                req.notes.append(f"ignored negated {words!r}")
+                continue
+            if "material" in kinds:
+                mat = next(v for k, v in meanings if k == "material")
+                if why is not None:
+                    fallback_material = fallback_material or mat
+                elif req.material is None:
+                    req.material = mat
+                    req.notes.append(f"material {req.material} from {words!r}")
+            if "shape" in kinds and req.shape is None:
+                req.shape = next(v for k, v in meanings if k == "shape")
+            skill_ids = [v for k, v in meanings if k == "skill"]
+            if why is not None:
+                if skill_ids:
+                    req.notes.append(f"ignored {words!r} ({why})")
+                continue
+            process = [s for s in skill_ids if vocab.skills[s][1].kind == "process"]
+            checks = [s for s in skill_ids if vocab.skills[s][1].kind == "check"]
+            ships = [s for s in skill_ids if vocab.skills[s][1].kind == "ship"]
+            if process and last_verb is not None and _object_of(tokens, last_verb[0], occ) \
+                    and not set(process) & set(last_verb[1]) and "shape" not in kinds:
+                # "engrave our emblem": the object is what the verb makes, not a second step
+                req.notes.append(f"{words!r} read as the object of the mention before it")
+                process = []
+            if process:
+                last_verb = (occ.end, process)
+                if process not in req.feature_groups:
+                    req.feature_groups.append(process)
+                    req.notes.append(f"{words!r} asks for one of {', '.join(process)}")
+                clause = parts[_clause_of(parts, occ.start)]
+                again = (occ.start > 0 and tokens[occ.start - 1] == "re") or "again" in tokens[
+                    clause.start:clause.end]
+                if again and process not in req.rework_groups:
+                    req.rework_groups.append(process)
+                    req.notes.append(f"{words!r} is to be done again")
+            elif checks:
+                if any(s in returned_skills for s in checks) and not (
+                        occ.phrase == ("return",) and not _returned_word(tokens, occ.start)):
+                    req.returned = True
+                for s in checks:
+                    if s not in returned_skills and s not in req.check_skills:
+                        req.check_skills.append(s)
+            if ships and not req.ship and _ships(tokens, occ, vocab):
+                req.ship = True
+                req.ship_skill = ships[0]
+                req.notes.append(f"{words!r} asks to ship the product ({ships[0]})")
+        if req.material is None and fallback_material is not None:
+            req.material = fallback_material
+            req.notes.append(f"material {req.material} from a background clause")
+        return req
+
+    req = collect(False)
+    if not req.asks_for_something and any(c.narrative for c in parts):
+        # "a steel sheet that was drilled and polished": a past form describing the product
+        described = collect(True)
+        if described.asks_for_something and described.material is not None:
+            req = described
+            req.notes.append("read the product from a clause in the past tense")
     if req.material is None:
         req.unknown_material = _unknown_material(tokens, vocab)
     return req
+
+
+def _object_of(tokens: list[str], verb_end: int, occ: Occurrence) -> bool:
+    """Whether a one-word mention directly follows the mention before it, with only a
+    determiner between ("engrave our emblem", "print a picture")."""
+    between = tokens[verb_end:occ.start]
+    return len(occ.phrase) == 1 and len(between) <= 1 and all(t in _DETERMINERS
+                                                             for t in between)
+
+
+def _split_re(tokens: list[str], vocab: _Vocabulary) -> list[str]:
+    """ "repaint", "repolish" → "re", "paint": a process word with the prefix of repetition."""
+    out: list[str] = []
+    for tok in tokens:
+        rest = tok[2:]
+        if (tok.startswith("re") and len(rest) >= 4 and (stem(tok),) not in vocab.phrases
+                and any(k == "skill" and vocab.skills[v][1].kind == "process"
+                        for k, v in vocab.phrases.get((stem(rest),), []))):
+            out.extend(["re", rest])
+        else:
+            out.append(tok)
+    return out
 
 
 def _unknown_material(tokens: list[str], vocab: _Vocabulary) -> str | None:
@@ -283,13 +504,14 @@ def _unknown_material(tokens: list[str], vocab: _Vocabulary) -> str | None:
     for i, tok in enumerate(tokens):
         if tok in _PUNCT:
             continue
+        nxt = tokens[i + 1] if i + 1 < len(tokens) else None
         if stem(tok) in vocab.known_stems and tok not in GENERIC_MATERIALS:
             continue
         if tok in GENERIC_MATERIALS or (tok.endswith("ium") and len(tok) > 5):
-            return tok
-        nxt = tokens[i + 1] if i + 1 < len(tokens) else None
+            return f"{tok} {nxt}" if nxt in MATERIAL_TAILS else tok
         if (nxt is not None and stem(nxt) in shapes and tok.isalpha() and len(tok) >= 3
                 and tok not in _MODIFIERS and tok not in _DETERMINERS
-                and tok not in NEGATIONS and not tok.endswith(("ed", "ing", "al", "ar", "ly"))):
+                and tok not in NEGATIONS and tok not in STOPWORDS
+                and not tok.endswith(("ed", "ing", "al", "ar", "ly"))):
             return tok
     return None

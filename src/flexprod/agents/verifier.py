@@ -13,16 +13,24 @@ features are the ones the task asks for.
 
 Operator plans (:func:`verify_operator`): every functionality exists on the module, every URL
 is exactly the one the twin holds for it, parameters are valid, preconditions hold call by call
-(simulated with :func:`flexprod.model.semantics.apply_call`, what the plant enforces), and the
-skill's goal is reached.
+(simulated with :func:`flexprod.model.semantics.apply_call`, what the plant enforces), the
+skill's goal is reached, and nothing is unnecessary: a plan with more calls than the fewest
+the built-in operator's search needs is reported, naming each call the goal is reached
+without (the twin's ``only_necessary`` rule).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from flexprod.agents.operator_search import describe_goal, goal_test
-from flexprod.agents.planner import material_limit_reason, rule_applies, stock, target_candidates
+from flexprod.agents.operator_search import describe_goal, effect_calls, goal_test
+from flexprod.agents.planner import (
+    material_limit_reason,
+    rework_features,
+    rule_applies,
+    stock,
+    target_candidates,
+)
 from flexprod.agents.task import TaskRequest
 from flexprod.agents.types import FunctionalityCall, SkillStep
 from flexprod.errors import AgentError, ExpressionError, ParameterError, PlantError
@@ -147,6 +155,8 @@ def _realisable(twin: TwinPlant, state: PlantState, steps: list[SkillStep]) -> l
 
 def _fits_request(plant: PlantDescription, wp: WorkpieceState, req: TaskRequest) -> list[str]:
     out = []
+    for op in dict.fromkeys(req.unknown_operations):
+        out.append(f"the task asks for {op!r}, which no skill of this plant does")
     if req.material is None and req.unknown_material is not None:
         out.append(f"the task asks for {req.unknown_material}, which is not a material of this "
                    f"plant (materials: {', '.join(plant.material_names)})")
@@ -169,6 +179,8 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
     features, checks = set(initial.features), set(initial.checks)
     fresh: set[str] = set()
     processed = False
+    rework = set(rework_features(plant, req, frozenset(initial.features))) if req else set()
+    redone: set[str] = set()
     before = [r for r in _rule(plant, "check_before_processing") if _when(r, initial)]
     after = _rule(plant, "check_after_processing")
     orders = _rule(plant, "order")
@@ -225,7 +237,7 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
                 ended_at = i
             elif kind == "process":
                 adds = set(skill.adds_features)
-                if adds <= features:
+                if adds <= features and not adds & rework - redone:
                     out.append(f"{tag}: adds nothing: the workpiece is already "
                                f"{_features_text(adds)}")
                 for rule in before:
@@ -233,13 +245,14 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
                     if check not in checks:
                         out.append(f"{_label(rule)}: {tag} processes {initial.id} before the "
                                    f"check {check}")
-                added = features - set(initial.features)
+                added = (features - set(initial.features)) | redone
                 for rule in orders:
                     first, then = set(rule.params["first"]), set(rule.params["then"])
                     if adds & first and added & then:
                         out.append(f"{_label(rule)}: {tag} adds {_features_text(adds & first)} "
                                    f"after {_features_text(added & then)}")
                 features |= adds
+                redone |= adds & rework
                 fresh = set()
                 processed = True
             elif kind == "check":
@@ -270,6 +283,9 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
             want = " or ".join(_features_text(c) for c in cands if len(c) == len(cands[0]))
             out.append(f"the product would be {_features_text(features)}, but the task asks "
                        f"for {want}")
+        if rework - redone:
+            out.append(f"the task asks to do {_features_text(rework - redone)} again, which "
+                       "the plan does not")
         for sid in req.check_skills:
             for m in plant.modules:
                 s = m.skill(sid)
@@ -287,8 +303,14 @@ def _when(rule: RuleSpec, wp: WorkpieceState) -> bool:
 
 
 def verify_operator(twin: TwinPlant, state: PlantState, step: SkillStep,
-                    calls: list[FunctionalityCall]) -> list[str]:
-    """The violations of an operator plan for one skill step (``[]`` if it is valid)."""
+                    calls: list[FunctionalityCall], *, minimal: int | None = None,
+                    necessary: bool = True) -> list[str]:
+    """The violations of an operator plan for one skill step (``[]`` if it is valid).
+
+    With ``necessary`` (the default, the twin's ``only_necessary`` rule) a valid plan that
+    has more calls than the fewest the skill needs (``minimal``, else found by the built-in
+    operator's search) is a violation too, naming each call the goal is reached without.
+    """
     plant = twin.description
     mod = plant.module(step.module)
     if mod is None:
@@ -339,7 +361,54 @@ def verify_operator(twin: TwinPlant, state: PlantState, step: SkillStep,
             cur = apply_call(plant, cur, mod.id, call.action, params).state
         except PlantError as exc:
             return out + [f"{tag}: {exc}"]
+    must = effect_calls(plant, state, step)
     if not goal(cur):
         out.append(f"after the last call the skill is not done: {describe_goal(plant, step)} "
                    "does not hold")
+    elif must and not any(c.action in must for c in calls):
+        out.append(f"{step.skill} must be carried out again, but the plan never calls "
+                   f"{' or '.join(sorted(must))}")
+    elif necessary:
+        out.extend(_unnecessary_calls(twin, state, step, calls, goal, minimal))
+    return out
+
+
+def _runs(plant: PlantDescription, state: PlantState, module: str,
+          calls: list[FunctionalityCall], goal: Any, must: frozenset[str]) -> bool:
+    """Whether the calls run from the state (every precondition holds) and reach the goal."""
+    if must and not any(c.action in must for c in calls):
+        return False
+    cur = state
+    for call in calls:
+        try:
+            cur = apply_call(plant, cur, module, call.action, call.params).state
+        except PlantError:
+            return False
+    return bool(goal(cur))
+
+
+def _unnecessary_calls(twin: TwinPlant, state: PlantState, step: SkillStep,
+                       calls: list[FunctionalityCall], goal: Any,
+                       minimal: int | None) -> list[str]:
+    """Calls the skill does not need: more than the fewest, each one named if it can go."""
+    from flexprod.agents.operator_search import search_calls
+
+    plant = twin.description
+    if minimal is None:
+        try:
+            minimal = len(search_calls(twin, state, step))
+        except (AgentError, PlantError):
+            return []  # the search cannot tell; the plan itself is valid
+    if len(calls) <= minimal:
+        return []
+    label = "; ".join(_label(r) for r in _rule(plant, "only_necessary")) or "only necessary"
+    out = []
+    for i, call in enumerate(calls):
+        if _runs(plant, state, step.module, calls[:i] + calls[i + 1:], goal,
+                 effect_calls(plant, state, step)):
+            out.append(f"{label}: call {call.step} ({call.action}) is unnecessary: the skill's "
+                       "goal is reached without it")
+    if not out:
+        out.append(f"{label}: the plan has {len(calls)} calls, but the skill needs only "
+                   f"{minimal}")
     return out

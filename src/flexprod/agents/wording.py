@@ -1,0 +1,223 @@
+"""Generic English for reading task texts: clauses, background sentences, negation, stems.
+
+Nothing here belongs to one plant: the plant's own words (skills, materials, shapes) come from
+the twin and are matched in :mod:`flexprod.agents.task`. This module only knows how customers
+write English: which clause of a text is the request and which is small talk or history
+("We had problems with laser parts last week, but this order only needs a drilled steel
+sheet"), what negates a mention ("no paint", "don't polish it"), which generic engineering
+materials and manufacturing operations exist (so that "a titanium sheet" or "weld two sheets"
+can be refused by name when the twin has no such word), and a light stemmer.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+__all__ = [
+    "CLAUSE_BREAKS",
+    "DETERMINERS",
+    "GENERIC_MATERIALS",
+    "GENERIC_OPERATIONS",
+    "GENERIC_SHAPES",
+    "MATERIAL_TAILS",
+    "NEGATIONS",
+    "PUNCT",
+    "STOPWORDS",
+    "Clause",
+    "clauses",
+    "negated",
+    "phrase",
+    "stem",
+    "tokenize",
+]
+
+_URL = re.compile(r"\b[a-z][a-z0-9+.-]*://\S+", re.IGNORECASE)
+_TOKEN = re.compile(r"[a-z0-9]+|[.,;:!?()]")
+PUNCT = frozenset(".,;:!?()")
+
+#: words that negate what follows them within a clause
+NEGATIONS = frozenset({"no", "not", "without", "never", "nor", "don", "doesn", "dont", "except",
+                       "none", "neither", "avoid", "omit", "skip"})
+#: words that cancel a negation before them ("don't forget to drill")
+_NEGATION_CANCELS = frozenset({"forget", "fail", "hesitate"})
+#: words that end the scope of a negation
+CLAUSE_BREAKS = frozenset({"and", "but", "then", "also", "with", "plus", "just", "only"}) | PUNCT
+#: sentence ends and contrast words: where one clause of a text ends and the next begins
+_SENTENCE_END = frozenset(".;:!?()")
+_CONTRAST = frozenset({"but", "however", "although", "though", "whereas", "while", "yet"})
+#: time words that place a clause in the past ("last week", "yesterday")
+_PAST_TIME = frozenset({"yesterday", "ago", "previously", "earlier", "formerly", "recently",
+                        "past"})
+_LAST_WHAT = frozenset({"week", "month", "year", "time", "order", "batch", "delivery",
+                        "shipment", "night", "quarter", "season", "visit", "meeting", "monday",
+                        "tuesday", "wednesday", "thursday", "friday", "saturday", "sunday"})
+#: past forms of be/have/do and of a few reporting verbs: a narrative, not a request
+_PAST_AUX = frozenset({"had", "was", "were", "did", "met", "used", "moved", "arrived",
+                       "happened", "went", "wrote", "saw", "told"})
+#: words that make a clause a request whatever its tense
+_REQUEST = frozenset({"please", "need", "needs", "want", "wants", "require", "requires",
+                      "should", "must", "shall", "like", "could", "would", "let",
+                      "make", "produce", "give", "ensure"})
+#: "this order only needs ...": an exclusive request overrides what came before it
+_EXCLUSIVE = frozenset({"only", "just", "solely", "merely"})
+_NEEDS = frozenset({"need", "needs", "want", "wants", "require", "requires", "ask", "asks",
+                    "is", "are", "be"})
+
+DETERMINERS = frozenset({"a", "an", "the", "this", "that", "these", "those", "our", "my",
+                         "your", "its", "their", "his", "her", "some", "any"})
+
+#: generic English words that carry no production meaning (for words read from descriptions)
+STOPWORDS = DETERMINERS | NEGATIONS | frozenset({
+    "and", "or", "but", "then", "also", "with", "plus", "into", "onto", "from", "for", "of",
+    "on", "in", "at", "to", "by", "as", "such", "so", "that", "which", "who", "whom", "what",
+    "it", "them", "they", "we", "you", "i", "he", "she", "is", "are", "be", "been", "being",
+    "was", "were", "has", "have", "had", "do", "does", "did", "can", "could", "will", "would",
+    "should", "must", "may", "might", "shall", "make", "makes", "made", "produce", "product",
+    "products", "workpiece", "workpieces", "material", "materials", "part", "parts", "piece",
+    "pieces", "item", "items", "example", "instance", "e", "g", "eg", "ie", "whole", "entire",
+    "all", "each", "every", "both", "either", "other", "another", "same", "more", "most",
+    "less", "least", "very", "much", "many", "few", "one", "two", "three", "first", "second",
+    "last", "final", "new", "old", "good", "well", "way", "ways", "thing", "things", "use",
+    "used", "using", "get", "gets", "put", "puts", "take", "takes", "give", "gives", "set",
+    "sets", "let", "lets", "need", "needs", "want", "wants", "like", "please", "here", "there",
+    "where", "when", "how", "why", "up", "down", "out", "off", "over", "under", "through",
+    "about", "after", "before", "between", "while", "than", "too", "again", "further", "own",
+    "desired", "given", "certain", "specific", "module", "machine", "modules", "machines",
+    "plant", "production", "area", "process", "step", "steps", "task", "order",
+})
+
+#: generic engineering materials, to recognise a material the plant does not have
+GENERIC_MATERIALS = frozenset({
+    "titanium", "copper", "brass", "bronze", "iron", "glass", "ceramic", "ceramics", "carbon",
+    "rubber", "leather", "paper", "cardboard", "gold", "silver", "zinc", "nickel", "tin",
+    "lead", "magnesium", "chrome", "chromium", "concrete", "stone", "marble", "granite",
+    "foam", "fabric", "cotton", "textile", "cork", "bamboo", "fiberglass", "fibreglass",
+    "kevlar", "graphite", "tungsten", "platinum", "cobalt", "porcelain", "wax", "felt",
+    "composite", "resin", "epoxy", "nylon", "silicone", "teflon", "ptfe", "pvc",
+})
+#: second words of a two-word material name ("carbon fibre")
+MATERIAL_TAILS = frozenset({"fibre", "fiber", "composite", "alloy", "reinforced", "glass"})
+#: generic shape nouns: the word before one of these is usually a material
+GENERIC_SHAPES = frozenset({"sheet", "plate", "board", "panel", "block", "bar", "rod", "tube",
+                            "disc", "disk", "nameplate", "sign", "blank", "piece", "workpiece",
+                            "gear", "bracket"})
+#: generic manufacturing operations, to refuse one the plant's twin does not name. A twin
+#: word always wins over these (a plant with a welding skill keyword "weld" welds).
+GENERIC_OPERATIONS: tuple[str, ...] = (
+    "3d print", "3d printed", "3d printing", "additive manufacturing", "weld", "welding",
+    "laser cut", "laser cutting", "water jet", "waterjet", "plasma cut",
+    "solder", "soldering", "braze", "brazing", "bend", "bent", "bending", "fold", "folding",
+    "cast", "casting", "forge", "forging", "glue", "gluing", "rivet", "riveting", "assemble",
+    "sew", "sewing", "knit", "weave", "mould", "mold", "molding", "moulding",
+    "injection mould", "injection mold", "extrude", "extrusion", "anodize", "anodise",
+    "anodizing", "anodising", "galvanize", "galvanise", "galvanizing", "sandblast",
+    "heat treat", "heat treatment", "harden", "hardening", "laminate", "crimp", "thread",
+    "tap a thread", "weld together", "powder coat", "electroplate", "chrome plate",
+)
+
+
+def stem(word: str) -> str:
+    """A light, consistent suffix stripper: ``holes``/``hole``, ``drilled``/``drill``."""
+    w = word.lower()
+    if len(w) > 4 and w.endswith("ies"):
+        w = w[:-3] + "y"
+    elif len(w) > 5 and w.endswith("ing"):
+        w = w[:-3]
+    elif len(w) > 4 and (w.endswith("ed") or (w.endswith("es") and not w.endswith("ses"))):
+        w = w[:-2]
+    elif len(w) > 3 and w.endswith("s") and not w.endswith("ss"):
+        w = w[:-1]
+    if len(w) > 3 and w.endswith("e"):
+        w = w[:-1]
+    if len(w) > 3 and w[-1] == w[-2] and w[-1] not in "aeiou":
+        w = w[:-1]
+    return w
+
+
+def tokenize(text: str) -> list[str]:
+    """Lower-case words and clause punctuation, URLs removed."""
+    return _TOKEN.findall(_URL.sub(" ", text.lower()))
+
+
+def phrase(text: str) -> tuple[str, ...]:
+    """The stems of a phrase of the twin (``painted_pattern`` reads as two words)."""
+    return tuple(stem(t) for t in tokenize(text.replace("_", " ")) if t not in PUNCT)
+
+
+def negated(tokens: list[str], start: int) -> bool:
+    """Whether a mention at ``start`` is negated by a word shortly before it in its clause."""
+    for j in range(start - 1, max(-1, start - 5), -1):
+        tok = tokens[j]
+        if tok in CLAUSE_BREAKS:
+            return False
+        if tok in _NEGATION_CANCELS:
+            return False
+        if tok in NEGATIONS or (tok == "t" and j > 0 and tokens[j - 1] in {"don", "doesn"}):
+            return True
+    return False
+
+
+@dataclass(frozen=True)
+class Clause:
+    """A stretch of the task text ``tokens[start:end]`` and how it reads."""
+
+    start: int
+    end: int
+    #: history or small talk ("we had problems with laser parts last week"): no request
+    background: bool
+    #: background only by a past verb form, with no time word ("a sheet that was drilled"):
+    #: may still describe the product when no other clause asks for anything
+    narrative: bool
+    #: "this order only needs ...": overrides the requests of the clauses before it
+    exclusive: bool
+
+
+def _background(words: list[str]) -> str | None:
+    """``"time"`` (a past-time word), ``"past"`` (a past verb form) or ``None`` (a request)."""
+    if any(w in _REQUEST for w in words):
+        return None
+    for i, w in enumerate(words):
+        if w in _PAST_TIME or (w == "last" and i + 1 < len(words)
+                               and words[i + 1] in _LAST_WHAT):
+            return "time"
+    return "past" if any(w in _PAST_AUX for w in words) else None
+
+
+def _is_exclusive(words: list[str], mentions: set[int]) -> bool:
+    """ "this order only needs ...", "so please only drill ...": not "and just polish it"."""
+    if words and words[0] in ("and", "then", "also", "plus"):
+        return False
+    for i, w in enumerate(words):
+        if w in _EXCLUSIVE:
+            near = words[max(0, i - 2):i] + words[i + 1:i + 3]
+            if any(n in _NEEDS for n in near):
+                return True
+            if w == "only" and (i + 1 in mentions or i + 2 in mentions):
+                return True
+    return False
+
+
+def clauses(tokens: list[str], mentions: set[int] | frozenset[int] = frozenset()
+            ) -> list[Clause]:
+    """Split a task into clauses at sentence ends, commas and contrast words; ``mentions``
+    are the positions where a request of the plant's vocabulary begins."""
+    bounds: list[tuple[int, int]] = []
+    start = 0
+    for i, tok in enumerate(tokens):
+        if tok in _SENTENCE_END or tok == ",":
+            bounds.append((start, i + 1))
+            start = i + 1
+        elif tok in _CONTRAST and i > start:
+            bounds.append((start, i))
+            start = i
+    if start < len(tokens):
+        bounds.append((start, len(tokens)))
+    out = []
+    for s, e in bounds:
+        idx = [i for i in range(s, e) if tokens[i] not in PUNCT]
+        words = [tokens[i] for i in idx]
+        local = {n for n, i in enumerate(idx) if i in mentions}
+        why = _background(words)
+        out.append(Clause(s, e, why is not None, why == "past", _is_exclusive(words, local)))
+    return out
