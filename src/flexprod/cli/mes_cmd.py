@@ -145,6 +145,16 @@ def _stop_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+def _wait_until_stopped() -> None:
+    """Block until Ctrl-C (or SIGTERM): the services run in background threads."""
+    _stop_on_sigterm()
+    try:
+        while True:
+            time.sleep(1)
+    except KeyboardInterrupt:
+        pass
+
+
 def register(app: typer.Typer) -> None:
     """Add this layer's commands to the main app."""
 
@@ -184,11 +194,7 @@ def register(app: typer.Typer) -> None:
                 print_json(_result_json(summary))
             if keep_running:
                 err_console.print("services keep running; Ctrl-C to stop")
-                try:
-                    while True:
-                        time.sleep(1)
-                except KeyboardInterrupt:
-                    pass
+                _wait_until_stopped()
         finally:
             stack.stop()
         raise typer.Exit(EXIT_FOR.get(summary["outcome"], EXIT_ERROR))
@@ -250,11 +256,7 @@ def register(app: typer.Typer) -> None:
         for name, url in urls.as_dict().items():
             console.print(f"{name:10s} {url}")
         console.print("Ctrl-C (or SIGTERM) stops.")
-        _stop_on_sigterm()
         try:
-            while True:
-                time.sleep(1)
-        except KeyboardInterrupt:
-            pass
+            _wait_until_stopped()
         finally:
             stack.stop()
