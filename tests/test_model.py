@@ -86,3 +86,79 @@ def test_call_applies_effects_on_a_copy_and_refuses_without_change() -> None:
 def test_parse_description_rejects_non_mapping() -> None:
     with pytest.raises(DescriptionError, match="mapping"):
         parse_description([1, 2])
+
+
+@pytest.mark.parametrize(("func", "name", "value"), [
+    ("start_spindle", "rpm", 10**400),  # an int parameter
+    ("drill", "diameter_mm", 10**400),  # a float parameter
+    ("drill", "diameter_mm", float("inf")),
+    ("drill", "diameter_mm", float("nan")),
+])
+def test_numbers_no_float_can_hold_are_parameter_errors(func: str, name: str,
+                                                        value: float) -> None:
+    # JSON integers may have hundreds of digits; float() of one raises OverflowError
+    plant = load_description()
+    with pytest.raises(ParameterError, match="finite number") as info:
+        apply_call(plant, initial_state(plant), "cnc_1", func, {name: value})
+    assert info.value.parameter == name
+
+
+def test_duration_param_sets_the_duration_of_a_call() -> None:
+    plant = load_description()
+    dry = plant.module("painting_1").functionality("dry")  # type: ignore[union-attr]
+    assert dry is not None and dry.duration_param == "duration_s"
+    state = initial_state(plant)
+    state.vars["painting_1"]["wet"] = True
+    assert apply_call(plant, state, "painting_1", "dry", {"duration_s": 240}).duration_s == 240
+    # without a value the parameter's default applies, and it is the nominal duration
+    assert apply_call(plant, state, "painting_1", "dry").duration_s == dry.duration_s == 60
+    with pytest.raises(ParameterError):
+        apply_call(plant, state, "painting_1", "dry", {"duration_s": 5})  # below its minimum
+
+
+def _dry(raw: dict) -> dict:
+    painting = next(m for m in raw["modules"] if m["id"] == "painting_1")
+    dryer = next(c for c in painting["components"] if c["id"] == "dryer_001")
+    return dryer["functionalities"][0]
+
+
+@pytest.mark.parametrize(("mutate", "message"), [
+    (lambda f: f.update(duration_param="seconds"), "no parameter named 'seconds'"),
+    (lambda f: f["parameters"][0].update(type="str", minimum=None, maximum=None),
+     "a duration needs an int or float"),
+    (lambda f: f["parameters"][0].update(minimum=-5), "needs a minimum of 0 or more"),
+    (lambda f: f["parameters"][0].pop("minimum"), "needs a minimum of 0 or more"),
+])
+def test_a_duration_param_must_be_a_non_negative_number(raw: dict, mutate, message: str) -> None:
+    data = copy.deepcopy(raw)
+    mutate(_dry(data))
+    with pytest.raises(DescriptionError, match=message) as info:
+        parse_description(data)
+    assert "dryer_001" in str(info.value) and "duration_param" in str(info.value)
+
+
+def test_an_unknown_module_neither_holds_nor_is_free() -> None:
+    plant = load_description()
+    state = initial_state(plant)
+    mod = plant.module("robotino_7")
+    assert mod is not None
+    from flexprod.model.semantics import _CallScope
+
+    scope = _CallScope(plant, state, mod, {})
+    assert scope.call("holds_at", ["nowhere"]) is False
+    assert scope.call("free_at", ["nowhere"]) is False
+    with pytest.raises(ExpressionError):
+        scope.call("at", ["nowhere"])
+
+
+@pytest.mark.parametrize(("mutate", "path_part"), [
+    (lambda d: d["modules"][0]["position"].update(x=float("inf")), "position.x"),
+    (lambda d: _dry(d).update(duration_s=float("nan")), "duration_s"),
+    (lambda d: _dry(d).update(duration_s=float("inf")), "duration_s"),
+])
+def test_descriptions_hold_no_infinite_numbers(raw: dict, mutate, path_part: str) -> None:
+    data = copy.deepcopy(raw)
+    mutate(data)
+    with pytest.raises(DescriptionError) as info:
+        parse_description(data)
+    assert path_part in str(info.value)

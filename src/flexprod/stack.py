@@ -30,7 +30,7 @@ from flexprod.mes.api import create_mes_app
 from flexprod.mes.executor import Mes, MesConfig
 from flexprod.mes.store import OrderStore
 from flexprod.model import load_description
-from flexprod.model.description import PlantDescription
+from flexprod.model.description import FunctionalitySpec, PlantDescription
 from flexprod.plant.clock import TimeScale
 from flexprod.plant.service import create_control_app
 from flexprod.plant.simulator import SimulatedPlant
@@ -104,10 +104,19 @@ class ServerThread:
             self._sock.close()
 
 
+def _longest_duration(func: FunctionalitySpec) -> float:
+    """The nominal duration, or the largest a duration parameter allows."""
+    par = next((p for p in func.parameters if p.name == func.duration_param), None)
+    if par is None or par.maximum is None:
+        return func.duration_s
+    return max(func.duration_s, float(par.maximum))
+
+
 def call_timeout_for(desc: PlantDescription, time_scale: str | float | None) -> float:
     """A call timeout that fits the slowest functionality at this time scale."""
     speed = TimeScale.parse(time_scale).speed
-    longest = max((f.duration_s for m in desc.modules for f in m.functionalities), default=0.0)
+    longest = max((_longest_duration(f) for m in desc.modules for f in m.functionalities),
+                  default=0.0)
     if speed is None:
         return 30.0
     return max(30.0, 3.0 * (longest + 60.0) / speed)

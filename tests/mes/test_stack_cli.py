@@ -60,3 +60,13 @@ def test_run_against_a_running_stack_with_a_returned_product() -> None:
         assert human.exit_code == 0
         assert "Process plan" in human.stdout and "[robotino_7] [" in human.stdout
         assert "Final workpiece" in human.stdout
+
+
+def test_call_timeout_fits_the_longest_duration_a_parameter_allows() -> None:
+    from flexprod.model import load_description
+    from flexprod.stack import call_timeout_for
+
+    desc = load_description()
+    # painting_1.dry takes up to 600 s (its duration_s parameter); at real time the MES must wait
+    assert call_timeout_for(desc, "realtime") >= 600
+    assert call_timeout_for(desc, "instant") == 30.0

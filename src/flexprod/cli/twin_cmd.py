@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from flexprod.cli.common import fail, print_json
 from flexprod.errors import FlexprodError
+
+if TYPE_CHECKING:
+    from flexprod.twin.builder import TwinEnvironment
 
 __all__ = ["register", "twin_app"]
 
@@ -21,7 +24,8 @@ ControlOpt = Annotated[str, typer.Option("--control-url",
                                          help="base URL of the plant's control services")]
 
 
-def _environment(plant: Path | None, control_url: str):  # type: ignore[no-untyped-def]
+def _environment(plant: Path | None, control_url: str) -> TwinEnvironment:
+    """The twin of a description file (imports kept lazy: ``--help`` stays fast)."""
     from flexprod.model import load_description
     from flexprod.twin.builder import build_twin
 

@@ -64,7 +64,10 @@ RuleKind = Literal[
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    """Unknown keys are errors (a typo must not pass silently); no infinite or NaN numbers
+    (a duration or a position of ``.inf`` would put the plant clock at infinity)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Clause(_Strict):
@@ -87,6 +90,14 @@ class ParameterSpec(_Strict):
 
 
 class FunctionalitySpec(_Strict):
+    """One fine-granular call of a module: what it needs, what it changes, how long it takes.
+
+    The call lasts ``duration_s``; ``travel_to`` names a module parameter whose distance (at
+    the module's ``speed_m_s``) is added; ``duration_param`` names a numeric parameter whose
+    value, in seconds, is the duration instead (``duration_s`` stays the nominal one, used when
+    the parameter has no value).
+    """
+
     name: str = Field(pattern=r"^[a-z_][a-z0-9_]*$")
     description: str
     parameters: list[ParameterSpec] = []
@@ -94,6 +105,7 @@ class FunctionalitySpec(_Strict):
     effects: list[Clause] = []
     duration_s: float = Field(ge=0)
     travel_to: str | None = None  # name of a module parameter: travel time is added
+    duration_param: str | None = None  # name of a numeric parameter: its value is the duration
     retryable: bool = True  # whether a failure of this call may be retried as it is
 
 
@@ -379,6 +391,8 @@ def check_references(plant: PlantDescription, *, file: str = "<memory>") -> None
                     _check_param(par, fail, f"{fpath}.parameters[{pi}] ({par.name})")
                 if func.travel_to is not None and func.travel_to not in pnames:
                     fail(f"{fpath}.travel_to", f"no parameter named {func.travel_to!r}")
+                if func.duration_param is not None:
+                    _check_duration_param(func, fail, f"{fpath}.duration_param")
                 scope = set(var_names) | set(pnames)
                 for i, cl in enumerate(func.preconditions):
                     _check_expr(cl.expr, scope, set(), fail, f"{fpath}.preconditions[{i}]", False)
@@ -454,6 +468,18 @@ def _check_var(var: StateVarSpec, module_ids: list[str], fail: Any, path: str) -
         allowed = module_ids + (var.values or [])
         if var.initial not in allowed:
             fail(f"{path}.initial", f"{var.initial!r} is not a module id or one of {var.values}")
+
+
+def _check_duration_param(func: FunctionalitySpec, fail: Any, path: str) -> None:
+    """A duration parameter is a number of seconds that cannot be negative."""
+    par = next((p for p in func.parameters if p.name == func.duration_param), None)
+    if par is None:
+        fail(path, f"no parameter named {func.duration_param!r}")
+        return
+    if par.type not in ("int", "float"):
+        fail(path, f"parameter {par.name!r} is a {par.type}, a duration needs an int or float")
+    if par.minimum is None or par.minimum < 0:
+        fail(path, f"parameter {par.name!r} needs a minimum of 0 or more (it is a duration)")
 
 
 def _check_param(par: ParameterSpec, fail: Any, path: str) -> None:

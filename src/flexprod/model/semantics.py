@@ -75,6 +75,14 @@ def resolve(plant: PlantDescription, module_id: str, name: str) -> tuple[ModuleS
     return mod, func
 
 
+def _finite(value: int | float) -> bool:
+    """Whether a number is one a float can hold (JSON integers may have hundreds of digits)."""
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
 def _coerce(par: ParameterSpec, value: Any, plant: PlantDescription) -> Any:
     def bad(msg: str, allowed: Any = None) -> ParameterError:
         return ParameterError(f"parameter {par.name!r}: {msg}", parameter=par.name,
@@ -84,12 +92,12 @@ def _coerce(par: ParameterSpec, value: Any, plant: PlantDescription) -> Any:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad(f"expected a number, got {value!r}",
                       {"minimum": par.minimum, "maximum": par.maximum})
+        if not _finite(value):
+            raise bad(f"expected a finite number, got {value!r}")
         if par.type == "int":
-            if not float(value).is_integer():
+            if isinstance(value, float) and not value.is_integer():
                 raise bad(f"expected an integer, got {value!r}")
             value = int(value)
-        if not math.isfinite(float(value)):
-            raise bad(f"expected a finite number, got {value!r}")
         if (par.minimum is not None and value < par.minimum) or (
             par.maximum is not None and value > par.maximum
         ):
@@ -150,12 +158,6 @@ class _CallScope:
     module: ModuleSpec
     params: dict[str, Any]
 
-    def _mod(self, module_id: Any) -> ModuleSpec:
-        mod = self.plant.module(str(module_id))
-        if mod is None:
-            raise KeyError(module_id)
-        return mod
-
     def lookup(self, name: str) -> Any:
         if name in self.params:
             return self.params[name]
@@ -183,7 +185,7 @@ class _CallScope:
             if mod is None:
                 if name == "at":
                     raise ExpressionError(f"{args[0]!r} is not a module")
-                return name == "free_at" and False
+                return False  # an unknown module neither holds nor has room for a workpiece
             ref = PlaceRef(mod.id, str(args[1]) if len(args) > 1 else mod.working_place)
             if name == "at":
                 return ref
@@ -263,8 +265,11 @@ class CallResult:
 
 def call_duration(plant: PlantDescription, state: PlantState, module_id: str,
                   func: FunctionalitySpec, params: dict[str, Any]) -> float:
-    """Nominal duration plus, for a travelling call, the distance at the module's speed."""
+    """The nominal duration (or the duration parameter's value) plus, for a travelling call,
+    the distance at the module's speed."""
     duration = func.duration_s
+    if func.duration_param is not None and params.get(func.duration_param) is not None:
+        duration = float(params[func.duration_param])
     if func.travel_to:
         mod = plant.module(module_id)
         dest = plant.module(str(params.get(func.travel_to)))

@@ -25,7 +25,7 @@ from functools import lru_cache
 from typing import Any, Protocol
 
 import httpx
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 from flexprod.errors import FaultError, PlantError, PreconditionError, UnknownModuleError
 from flexprod.model.description import FunctionalitySpec
@@ -36,7 +36,9 @@ __all__ = [
     "CROSS_MODULE_FUNCTIONS",
     "HandoverRequest",
     "HttpPeers",
+    "ModuleSnapshot",
     "PeerLink",
+    "WorkpieceData",
     "merge_module",
     "parse_peers",
     "reads_other_modules",
@@ -60,19 +62,45 @@ class PeerLink(Protocol):
         """Ask the owner to apply a change of the module's places; raise a PlantError."""
 
 
+class WorkpieceData(BaseModel):
+    """A workpiece as a status body describes it (``WorkpieceState.to_dict``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    id: str
+    material: str
+    shape: str = "sheet"
+    features: list[str] = []
+    checks: list[str] = []
+    returned: bool = False
+
+
+class ModuleSnapshot(BaseModel):
+    """A module's variables, places and the workpieces in them (a status body's core)."""
+
+    module: str
+    vars: dict[str, Any]
+    places: dict[str, str | None]
+    workpieces: dict[str, WorkpieceData] = {}
+
+
 class HandoverRequest(BaseModel):
-    """Body of ``POST /_peer/handover``: change ``module``'s places as a caller's call did."""
+    """Body of ``POST /_peer/handover``: change ``module``'s places as a caller's call did.
+
+    Typed all the way down, so that a malformed request is a 422 at the edge and never a
+    half-applied change or a broken invariant inside the owner.
+    """
 
     model_config = ConfigDict(extra="forbid")
 
     module: str
     expect: dict[str, Any]  # {"vars", "places"} as the caller saw them
     places: dict[str, str | None]
-    workpieces: dict[str, dict[str, Any]] = {}
-    by: list[dict[str, Any]] = []  # status bodies of the caller's own modules after the call
+    workpieces: dict[str, WorkpieceData] = {}
+    by: list[ModuleSnapshot] = []  # the caller's own modules after the call
     caller: str
     functionality: str
-    time_s: float = 0.0
+    time_s: float = Field(default=0.0, ge=0, allow_inf_nan=False)
 
 
 @lru_cache(maxsize=1024)
@@ -153,11 +181,11 @@ class HttpPeers:
         return list(self.urls)
 
     def _base(self, module: str) -> str:
-        try:
-            return self.urls[module]
-        except KeyError:
+        url = self.urls.get(module)
+        if url is None:
             raise UnknownModuleError(f"no peer serves module {module!r} "
-                                     f"(peers: {', '.join(self.urls) or 'none'})") from None
+                                     f"(peers: {', '.join(self.urls) or 'none'})")
+        return url
 
     async def _request(self, module: str, method: str, path: str,
                        body: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -176,7 +204,9 @@ class HttpPeers:
                              retryable=True) from exc
         if resp.status_code == 200 and isinstance(data, dict):
             return data
-        err = data.get("error", {}) if isinstance(data, dict) else {}
+        err = data.get("error") if isinstance(data, dict) else None
+        if not isinstance(err, dict):  # not one of our error bodies: report what came
+            err = {}
         message = f"peer of {module}: {err.get('message', resp.text)}"
         if resp.status_code == 409:
             raise PreconditionError(message, state=err.get("state"))

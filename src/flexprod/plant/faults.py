@@ -23,9 +23,12 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-__all__ = ["Fault", "FaultInjector", "FaultMode", "FaultSpec"]
+__all__ = ["MAX_TIMEOUT_S", "Fault", "FaultInjector", "FaultMode", "FaultSpec"]
 
 FaultMode = Literal["once", "always", "timeout", "misread"]
+
+#: the longest a ``timeout`` fault may hang a call (a plant day, in plant seconds)
+MAX_TIMEOUT_S = 86_400.0
 
 _DEFAULT_RETRYABLE: dict[str, bool] = {"once": True, "always": False, "timeout": True,
                                        "misread": True}
@@ -45,7 +48,9 @@ class FaultSpec(BaseModel):
     module: str
     functionality: str
     mode: FaultMode = "once"
-    after_s: float = Field(default=30.0, ge=0, description="timeout: how long the call hangs")
+    # finite and bounded: an infinite hang would put the plant clock at infinity for good
+    after_s: float = Field(default=30.0, ge=0, le=MAX_TIMEOUT_S, allow_inf_nan=False,
+                           description="timeout: how long the call hangs (plant seconds)")
     count: int | None = Field(default=None, ge=1,
                               description="how many calls it hits (always: unlimited, others: 1)")
     message: str = ""

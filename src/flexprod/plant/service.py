@@ -11,7 +11,9 @@ Plant-wide: ``GET /events?since=`` (``&format=text`` for the paper's text form),
 ``POST/GET/DELETE /faults``, ``POST /admin/reset``.
 
 Errors become HTTP in one place, :func:`error_response`, from the flexprod error tree:
-``{"error": {"type", "message", "parameter"?, "allowed"?, "state"?, "retryable"?}}``.
+``{"error": {"type", "message", "parameter"?, "allowed"?, "state"?, "retryable"?}}``. The
+framework's own errors (no such route, wrong method, an unreadable body) get the same shape.
+The OpenAPI description declares every answer's shape (:mod:`flexprod.plant.schemas`).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from fastapi import Body, FastAPI, Header, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, PlainTextResponse, Response, StreamingResponse
 from pydantic import BaseModel, ConfigDict
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from flexprod.errors import (
     DescriptionError,
@@ -40,6 +43,20 @@ from flexprod.model.description import WorkpieceSpec
 from flexprod.model.semantics import resolve
 from flexprod.plant.distributed import HandoverRequest
 from flexprod.plant.faults import FaultSpec
+from flexprod.plant.schemas import (
+    CallBody,
+    EventBody,
+    FaultBody,
+    FunctionalityDoc,
+    IndexBody,
+    ModuleFunctionalities,
+    ModuleStatusBody,
+    RemovedBody,
+    StateBody,
+    WorkpieceHistoryBody,
+    error_responses,
+    functionality_paths,
+)
 from flexprod.plant.simulator import SimulatedPlant
 
 __all__ = ["ERROR_STATUS", "create_control_app", "error_body", "error_response"]
@@ -73,6 +90,7 @@ def error_body(exc: FlexprodError) -> tuple[int, dict[str, Any]]:
 
 
 def error_response(exc: FlexprodError) -> JSONResponse:
+    """The JSON response for one of our errors (a retryable fault says when to retry)."""
     status, body = error_body(exc)
     headers = {"Retry-After": "1"} if isinstance(exc, FaultError) and exc.retryable else None
     return JSONResponse(body, status_code=status, headers=headers)
@@ -84,6 +102,18 @@ class ResetBody(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     stock: list[WorkpieceSpec] | None = None
+
+
+def _documented(model: Any, *errors: int, status: int = 200,
+                description: str = "Successful Response",
+                **more: Any) -> dict[str, Any]:
+    """Route options declaring the answer (``model``) and the errors: documentation only.
+
+    ``response_model=None``: FastAPI neither filters the simulator's bodies through the model
+    nor merges the handler's ``dict`` annotation into the declared schema.
+    """
+    ok = {"model": model, "description": description, **more}
+    return {"response_model": None, "responses": {status: ok, **error_responses(*errors)}}
 
 
 def _functionality_doc(plant: SimulatedPlant, module_id: str) -> dict[str, Any]:
@@ -98,6 +128,8 @@ def _functionality_doc(plant: SimulatedPlant, module_id: str) -> dict[str, Any]:
                 "preconditions": [c.model_dump() for c in func.preconditions],
                 "effects": [c.model_dump() for c in func.effects],
                 "duration_s": func.duration_s, "retryable": func.retryable,
+                **({"travel_to": func.travel_to} if func.travel_to else {}),
+                **({"duration_param": func.duration_param} if func.duration_param else {}),
             })
     return {"module": mod.id, "name": mod.name, "functionalities": out}
 
@@ -130,20 +162,32 @@ def create_control_app(plant: SimulatedPlant, modules: list[str] | None = None) 
         first = errors[0] if errors else {}
         loc = [str(x) for x in first.get("loc", ()) if x != "body"]
         if first.get("type") == "json_invalid":
-            msg = "the request body is not valid JSON"
-        else:
-            where = ".".join(loc) or "body"
-            msg = f"{where}: {first.get('msg', 'invalid request')}"
+            # its loc is ("body", <character offset>): no parameter is at fault
+            return error_response(ParameterError("the request body is not valid JSON"))
+        where = ".".join(loc) or "body"
+        msg = f"{where}: {first.get('msg', 'invalid request')}"
         return error_response(ParameterError(msg, parameter=loc[-1] if loc else None))
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _framework_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        # FastAPI answers 400 when it cannot read a body at all (not UTF-8): for a client that
+        # is the same mistake as a body that is not JSON, so it gets the same answer
+        if exc.status_code == 400:
+            return error_response(ParameterError("the request body is not valid JSON"))
+        kind = {404: "not_found", 405: "method_not_allowed"}.get(exc.status_code, "http")
+        return JSONResponse({"error": {"type": kind, "message": str(exc.detail)}},
+                            status_code=exc.status_code, headers=exc.headers)
 
     # --- plant-wide --------------------------------------------------------------------
 
-    @app.get("/")
+    @app.get("/", **_documented(IndexBody))
     async def index() -> dict[str, Any]:
         return {"plant": plant.description.id, "name": plant.description.name,
                 "modules": served, "time_scale": str(plant.clock.scale)}
 
-    @app.get("/events", response_model=None)
+    @app.get("/events", **_documented(
+        list[EventBody], 422, description="the events after ``since`` (JSON, or the paper's "
+        "text lines)", content={"text/plain": {"schema": {"type": "string"}}}))
     async def events(
         since: Annotated[int, Query(ge=0)] = 0,
         format: Annotated[str, Query(pattern="^(json|text)$")] = "json",
@@ -153,13 +197,17 @@ def create_control_app(plant: SimulatedPlant, modules: list[str] | None = None) 
             return PlainTextResponse("".join(e.text() + "\n" for e in found))
         return [e.to_dict() for e in found]
 
-    @app.get("/events/stream")
+    @app.get("/events/stream", response_class=StreamingResponse, responses={
+        200: {"description": "one event record (JSON) per line",
+              "content": {"application/x-ndjson": {"schema": {"type": "string"}}}},
+        **error_responses(422)})
     async def events_stream(
         since: Annotated[int, Query(ge=0)] = 0,
         limit: Annotated[int | None, Query(ge=1, description="stop after this many events")
                          ] = None,
         idle_timeout_s: Annotated[float | None, Query(
-            gt=0, description="stop when no event came for this long (wall seconds)")] = None,
+            gt=0, allow_inf_nan=False,
+            description="stop when no event came for this long (wall seconds)")] = None,
     ) -> StreamingResponse:
         async def lines() -> AsyncIterator[bytes]:
             cursor, sent = since, 0
@@ -175,32 +223,33 @@ def create_control_app(plant: SimulatedPlant, modules: list[str] | None = None) 
 
         return StreamingResponse(lines(), media_type="application/x-ndjson")
 
-    @app.get("/workpieces/{workpiece}/history")
+    @app.get("/workpieces/{workpiece}/history", **_documented(WorkpieceHistoryBody, 422))
     async def workpiece_history(workpiece: str) -> dict[str, Any]:
         return {"workpiece": workpiece,
                 "events": [e.to_dict() for e in plant.history(workpiece)]}
 
-    @app.get("/state")
+    @app.get("/state", **_documented(StateBody))
     async def state() -> dict[str, Any]:
         return plant.state_dump()
 
-    @app.get("/faults")
+    @app.get("/faults", **_documented(list[FaultBody]))
     async def list_faults() -> list[dict[str, Any]]:
         return [f.to_dict() for f in plant.faults.list()]
 
-    @app.post("/faults", status_code=201)
+    @app.post("/faults", status_code=201, **_documented(
+        FaultBody, 404, 422, status=201, description="the fault is armed"))
     async def add_fault(spec: FaultSpec) -> dict[str, Any]:
         return plant.inject_fault(spec).to_dict()
 
-    @app.delete("/faults")
+    @app.delete("/faults", **_documented(RemovedBody))
     async def clear_faults() -> dict[str, Any]:
         return {"removed": plant.remove_fault()}
 
-    @app.delete("/faults/{fault_id}")
+    @app.delete("/faults/{fault_id}", **_documented(RemovedBody, 422))
     async def remove_fault(fault_id: str) -> dict[str, Any]:
         return {"removed": plant.remove_fault(fault_id)}
 
-    @app.post("/admin/reset")
+    @app.post("/admin/reset", **_documented(StateBody, 422))
     async def reset(body: ResetBody | None = None) -> dict[str, Any]:
         plant.reset(body.stock if body is not None else None)
         return plant.state_dump()
@@ -212,15 +261,16 @@ def create_control_app(plant: SimulatedPlant, modules: list[str] | None = None) 
 
     # --- per module --------------------------------------------------------------------
 
-    @app.get("/{module}/status")
+    @app.get("/{module}/status", **_documented(ModuleStatusBody, 404, 422))
     async def status(module: str) -> dict[str, Any]:
         return plant.status(served_module(module))
 
-    @app.get("/{module}/functionalities")
+    @app.get("/{module}/functionalities", **_documented(ModuleFunctionalities, 404, 422))
     async def functionalities(module: str) -> dict[str, Any]:
         return _functionality_doc(plant, served_module(module))
 
-    @app.post("/{module}/functionalities/{name}")
+    @app.post("/{module}/functionalities/{name}",
+              **_documented(CallBody, 404, 409, 422, 503))
     async def call(
         module: str, name: str,
         params: Annotated[dict[str, Any] | None, Body()] = None,
@@ -229,11 +279,27 @@ def create_control_app(plant: SimulatedPlant, modules: list[str] | None = None) 
         resolve(plant.description, served_module(module), name)
         return await plant.call(module, name, params, idempotency_key=idempotency_key)
 
-    @app.get("/{module}/functionalities/{name}")
+    @app.get("/{module}/functionalities/{name}", **_documented(FunctionalityDoc, 404, 422))
     async def functionality(module: str, name: str) -> Response:
         _, func = resolve(plant.description, served_module(module), name)
         doc = _functionality_doc(plant, module)
         entry = next(f for f in doc["functionalities"] if f["name"] == func.name)
         return JSONResponse(entry)
 
+    _publish_functionalities(app, plant, served)
     return app
+
+
+def _publish_functionalities(app: FastAPI, plant: SimulatedPlant, served: list[str]) -> None:
+    """Add the concrete functionality paths to the app's OpenAPI description (built once)."""
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        spec = app.openapi_schema
+        if spec is None:
+            spec = build()  # FastAPI's own, which it caches in app.openapi_schema
+            generic = spec["paths"]["/{module}/functionalities/{name}"]
+            spec["paths"].update(functionality_paths(plant.description, served, generic))
+        return spec
+
+    app.openapi = openapi  # type: ignore[method-assign]

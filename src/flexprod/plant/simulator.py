@@ -11,6 +11,18 @@ The meaning of a call (parameters, preconditions, effects, duration) is
 - the invariant (every workpiece in exactly one place) is checked after every call;
 - an ``Idempotency-Key`` makes a retried request return the stored result, executing nothing.
 
+Idempotency follows the IETF draft "The Idempotency-Key HTTP Header Field"
+(draft-ietf-httpapi-idempotency-key-header-06, "Error Scenarios"): the fingerprint of a
+request is its module, functionality and parameters; only successful calls are stored (a
+refused or faulted call may be retried with the same key); a key reused for a *different*
+request is refused with 422, the draft's status for a key reused with a different payload
+(here a ParameterError naming ``Idempotency-Key``), not 409. The draft's 409 is for a retry
+that arrives while the first request is still being processed; we deliberately do not send
+it, because 409 means "a precondition does not hold, nothing changed" in this API and would
+mislead a client while its call is in fact running. Instead a retry of the *same* request
+waits on the module's lock for the first one and then gets its stored answer (what the
+client wanted); a *different* request under a key still in flight gets the 422.
+
 A call that fails changes nothing. Checks happen when the call starts; in real-time mode the
 effects are applied when its duration has passed (re-checked then, since other modules may
 have changed the plant meanwhile).
@@ -25,7 +37,10 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from pydantic import ValidationError
+
 from flexprod.errors import (
+    DescriptionError,
     FaultError,
     ParameterError,
     PreconditionError,
@@ -104,6 +119,24 @@ def _diff(before: PlantState, after: PlantState) -> _Diff:
     return _Diff(moved, feats, checks, touched)
 
 
+def _stock_specs(stock: list[WorkpieceSpec] | list[dict[str, Any]]) -> list[WorkpieceSpec]:
+    """Workpiece specs from specs or plain data; pydantic's errors become DescriptionError."""
+    specs: list[WorkpieceSpec] = []
+    for i, item in enumerate(stock):
+        if isinstance(item, WorkpieceSpec):
+            specs.append(item)
+            continue
+        try:
+            specs.append(WorkpieceSpec.model_validate(item))
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            where = ".".join(str(x) for x in first["loc"])
+            raise DescriptionError(first["msg"], file="<reset stock>",
+                                   path=f"stock[{i}]" + (f".{where}" if where else "")
+                                   ) from exc
+    return specs
+
+
 class _Locks:
     """Per-module locks plus the global state lock, made anew for each event loop.
 
@@ -147,6 +180,7 @@ class SimulatedPlant:
         self.faults = FaultInjector()
         self._locks = _Locks([m.id for m in description.modules])
         self._idempotent: dict[str, tuple[str, dict[str, Any]]] = {}
+        self._in_flight: dict[str, str] = {}  # key -> fingerprint of the call now running
         self._ready_at: dict[str, float] = {}  # workpiece -> when its last call ended
         self._version = 0
         self.state: PlantState = initial_state(description)
@@ -196,9 +230,7 @@ class SimulatedPlant:
         """A fresh plant: initial state (optionally another stock), time zero, empty log."""
         desc = self._initial_description
         if stock is not None:
-            specs = [s if isinstance(s, WorkpieceSpec) else WorkpieceSpec.model_validate(s)
-                     for s in stock]
-            desc = desc.model_copy(update={"stock": specs})
+            desc = desc.model_copy(update={"stock": _stock_specs(stock)})
             check_references(desc, file="<reset stock>")
         self.description = desc
         self.state = initial_state(desc)
@@ -255,20 +287,35 @@ class SimulatedPlant:
                                      f"(it owns: {', '.join(sorted(self.owned))})")
         self._locks.ensure()
         fingerprint = json.dumps([module_id, name, params or {}], sort_keys=True, default=str)
+        key = idempotency_key
+        if key is not None:
+            # a different request under a key in use elsewhere (another module's lock)
+            self._check_key(key, fingerprint, self._in_flight.get(key))
         async with self._locks.module[mod.id]:
-            if idempotency_key is not None and idempotency_key in self._idempotent:
-                stored_fp, stored = self._idempotent[idempotency_key]
-                if stored_fp != fingerprint:
-                    raise ParameterError(
-                        f"Idempotency-Key {idempotency_key!r} was already used for another "
-                        "request", parameter="Idempotency-Key")
-                return {**stored, "replayed": True}
-            body = await self._execute(mod, func, params)
-            if idempotency_key is not None:
-                self._idempotent[idempotency_key] = (fingerprint, body)
+            if key is not None:
+                stored = self._idempotent.get(key)
+                self._check_key(key, fingerprint, stored[0] if stored else None)
+                if stored is not None:
+                    return {**stored[1], "replayed": True}
+                self._in_flight[key] = fingerprint
+            try:
+                body = await self._execute(mod, func, params)
+            finally:
+                if key is not None:
+                    self._in_flight.pop(key, None)
+            if key is not None:
+                self._idempotent[key] = (fingerprint, body)
                 while len(self._idempotent) > _IDEMPOTENCY_KEYS_KEPT:
                     self._idempotent.pop(next(iter(self._idempotent)))  # the oldest
             return body
+
+    @staticmethod
+    def _check_key(key: str, fingerprint: str, used_for: str | None) -> None:
+        """Refuse a key already used for another request (422, as the IETF draft says)."""
+        if used_for is not None and used_for != fingerprint:
+            raise ParameterError(
+                f"Idempotency-Key {key!r} was already used for another request",
+                parameter="Idempotency-Key")
 
     def _check(self, mod: ModuleSpec, func: FunctionalitySpec,
                params: dict[str, Any] | None) -> CallResult:
@@ -358,14 +405,14 @@ class SimulatedPlant:
                                      "which no peer of this process serves")
         by = [self._status_of(result.state, m) for m in sorted(self.owned)]
         for module_id in remote:
-            request = HandoverRequest(
-                module=module_id,
-                expect={"vars": self.state.vars[module_id],
-                        "places": self.state.places[module_id]},
-                places=result.state.places[module_id],
-                workpieces={w: result.state.workpieces[w].to_dict()
-                            for w in result.state.places[module_id].values() if w},
-                by=by, caller=mod.id, functionality=func.name, time_s=end)
+            request = HandoverRequest.model_validate({
+                "module": module_id,
+                "expect": {"vars": self.state.vars[module_id],
+                           "places": self.state.places[module_id]},
+                "places": result.state.places[module_id],
+                "workpieces": {w: result.state.workpieces[w].to_dict()
+                               for w in result.state.places[module_id].values() if w},
+                "by": by, "caller": mod.id, "functionality": func.name, "time_s": end})
             try:
                 await self.peers.handover(module_id, request.model_dump())
             except (PreconditionError, FaultError) as exc:
@@ -394,17 +441,19 @@ class SimulatedPlant:
                     f"handover at {module_id} for {request.caller}.{request.functionality} "
                     f"refused: {module_id} changed since it was looked at",
                     state=copy.deepcopy(current))
+            self._check_handover(mod, request)
             new = self.state.copy()
             before = self.state
-            body = {"places": request.places, "workpieces": request.workpieces}
+            body = request.model_dump(include={"places", "workpieces"})
             skipped = merge_module(new, module_id, body, protected=self.owned)
             if skipped:
                 raise PreconditionError(
                     f"handover at {module_id} refused: {', '.join(skipped)} is held by "
                     "another module of this process", state=copy.deepcopy(current))
-            for status in request.by:
-                if status.get("module") and status["module"] not in self.owned:
-                    merge_module(new, status["module"], status, protected=self.owned)
+            for snapshot in request.by:
+                if snapshot.module not in self.owned:
+                    merge_module(new, snapshot.module, snapshot.model_dump(),
+                                 protected=self.owned)
             new.check_invariant()
             diff = _diff(before, new)
             self.state = new
@@ -422,6 +471,31 @@ class SimulatedPlant:
                 data={"moved_from": moved[0] if moved else None,
                       "moved_to": moved[1] if moved else None, "caller": request.caller})
         return self.status(module_id)
+
+    def _check_handover(self, mod: ModuleSpec, request: HandoverRequest) -> None:
+        """Refuse (422) a handover that does not describe a state of this plant: other places
+        than the module's, a workpiece it does not describe, a snapshot of an unknown module."""
+        names = sorted(p.name for p in mod.places)
+        if sorted(request.places) != names:
+            raise ParameterError(
+                f"handover at {mod.id}: the places must be {', '.join(names)}, got "
+                f"{', '.join(sorted(request.places)) or 'none'}", parameter="places",
+                allowed=names)
+        snapshots = [(mod.id, request.places, request.workpieces)] + [
+            (s.module, s.places, s.workpieces) for s in request.by]
+        for module_id, places, workpieces in snapshots:
+            other = self.description.module(module_id)
+            if other is None:
+                raise ParameterError(f"handover at {mod.id}: unknown module {module_id!r}",
+                                     parameter="by", allowed=self.module_ids)
+            if sorted(places) != sorted(p.name for p in other.places):
+                raise ParameterError(f"handover at {mod.id}: {module_id} has other places "
+                                     f"than {', '.join(sorted(places))}", parameter="by")
+            for wp_id in filter(None, places.values()):
+                if wp_id not in workpieces and wp_id not in self.state.workpieces:
+                    raise ParameterError(
+                        f"handover at {mod.id}: workpiece {wp_id!r} at {module_id} is not "
+                        "described", parameter="workpieces")
 
     def _status_of(self, state: PlantState, module_id: str) -> dict[str, Any]:
         places = dict(state.places[module_id])

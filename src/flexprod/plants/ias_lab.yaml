@@ -553,6 +553,7 @@ modules:
             effects:
               - {expr: "wet = false"}
             duration_s: 60
+            duration_param: duration_s
     skills:
       - id: P1
         name: coat the material

@@ -368,6 +368,8 @@ def _functionality(m: ModuleSpec, c: ComponentSpec, f: FunctionalitySpec, contro
     ]
     if f.travel_to is not None:
         elements.append(prop("TravelTo", f.travel_to))
+    if f.duration_param is not None:
+        elements.append(prop("DurationParam", f.duration_param))
     elements.append(_uri("ControlUrl", url, "ControlUrl"))
     elements.append(_operation(f, url))
     return _smc(None, elements, sem.own("Functionality"))

@@ -10,7 +10,6 @@ against every conforming server. What it read is cached until :meth:`TwinClient.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import TracebackType
@@ -18,11 +17,11 @@ from typing import Any, TypeVar
 
 import httpx
 from basyx.aas import model
-from basyx.aas.adapter.json import StrictAASFromJsonDecoder
 
 from flexprod.errors import TwinConnectionError, TwinNotFoundError
 from flexprod.twin.ids import b64url_encode
 from flexprod.twin.reader import find_plant_shell, read_plant
+from flexprod.twin.values import aas_object
 from flexprod.twin.view import TwinPlant
 
 __all__ = ["TwinClient"]
@@ -135,10 +134,7 @@ class TwinClient:
                 f"AAS server {self.aas_url}: GET {path}: not JSON") from exc
 
     def _decode(self, data: Any, cls: type[T], where: str) -> T:
-        try:
-            obj = json.loads(json.dumps(data), cls=StrictAASFromJsonDecoder)
-        except (ValueError, TypeError, KeyError) as exc:
-            raise TwinConnectionError(f"{where}: not a valid AAS object: {exc}") from exc
+        obj = aas_object(data, TwinConnectionError, where)
         if not isinstance(obj, cls):
             raise TwinConnectionError(f"{where}: expected a {cls.__name__}, "
                                       f"got {type(obj).__name__}")

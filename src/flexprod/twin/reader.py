@@ -226,7 +226,8 @@ def _read_module(shell: model.AssetAdministrationShell, get_shell: GetShell,
             name=_str(e, "Name"), description=_str(e, "Description"),
             parameters=_parameters(e), preconditions=_clauses(e, "Preconditions"),
             effects=_clauses(e, "Effects"), duration_s=float(_opt_value(e, "DurationS")),
-            travel_to=_opt_str(e, "TravelTo"), retryable=read_bool(e, "Retryable", True),
+            travel_to=_opt_str(e, "TravelTo"), duration_param=_opt_str(e, "DurationParam"),
+            retryable=read_bool(e, "Retryable", True),
         )
         funcs_by_component.setdefault(_str(e, "Component"), []).append(func)
         urls[func.name] = _str(e, "ControlUrl")

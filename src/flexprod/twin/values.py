@@ -9,10 +9,12 @@ valid idShorts are sanitised and the real name is kept in a ``FlexprodName`` qua
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable
 from typing import Any
 
 from basyx.aas import model
+from basyx.aas.adapter.json import StrictAASFromJsonDecoder
 
 from flexprod.errors import TwinConnectionError, TwinError
 from flexprod.twin.ids import id_short_for
@@ -20,12 +22,14 @@ from flexprod.twin.semantic_ids import own, semantic_ref
 
 __all__ = [
     "NAME_QUALIFIER",
+    "aas_object",
     "child",
     "children",
     "decode_value",
     "encode_value",
     "name_of",
     "named",
+    "plain_value",
     "prop",
     "read_bool",
     "read_list",
@@ -133,7 +137,7 @@ def decode_value(element: model.SubmodelElement) -> Any:
     if isinstance(element, model.Property):
         if element.value is None:
             return "" if element.value_type is _XS.String else None
-        return _plain(element.value)
+        return plain_value(element.value)
     if isinstance(element, model.SubmodelElementList):
         return [decode_value(e) for e in element.value]
     if isinstance(element, model.SubmodelElementCollection):
@@ -142,15 +146,28 @@ def decode_value(element: model.SubmodelElement) -> Any:
         f"element {element.id_short!r}: a {type(element).__name__} is not a value")
 
 
-def _plain(value: Any) -> Any:
-    """basyx value types are subclasses of Python's; give back the plain Python value."""
+def plain_value(value: Any) -> Any:
+    """A basyx value (its types subclass Python's) as a JSON primitive: numbers and booleans
+    as such, everything else in its XSD lexical form (a date as ``2024-01-02T03:04:05``)."""
     if isinstance(value, bool):
         return bool(value)
     if isinstance(value, int):
         return int(value)
     if isinstance(value, float):
         return float(value)
-    return str(value)
+    return model.datatypes.xsd_repr(value)
+
+
+def aas_object(data: Any, error: type[TwinError], where: str) -> object:
+    """The basyx object that AAS JSON ``data`` describes, or ``error`` naming ``where``.
+
+    basyx's strict decoder raises ValueError, TypeError or KeyError on malformed input; this
+    is the one place they become ours (a client's bad request, or a server's bad answer).
+    """
+    try:
+        return json.loads(json.dumps(data), cls=StrictAASFromJsonDecoder)
+    except (ValueError, TypeError, KeyError) as exc:
+        raise error(f"{where}: not a valid AAS object: {exc}") from exc
 
 
 def children(container: model.Submodel | model.SubmodelElement) -> list[model.SubmodelElement]:

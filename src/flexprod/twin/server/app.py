@@ -21,6 +21,7 @@ Where the spec leaves room, this server decides:
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from typing import Annotated, Any
 
 import httpx
@@ -31,7 +32,7 @@ from fastapi.responses import JSONResponse
 from flexprod.errors import TwinNotFoundError, TwinRequestError
 from flexprod.twin.ids import b64url_decode, b64url_encode
 from flexprod.twin.server import serialize as ser
-from flexprod.twin.server.errors import install_error_handlers
+from flexprod.twin.server.errors import RESULT_RESPONSES, install_error_handlers
 from flexprod.twin.server.invoke import invoke_operation, parse_arguments, parse_value_arguments
 from flexprod.twin.server.store import TwinStore
 
@@ -64,6 +65,12 @@ def _choice(name: str, value: str | None, allowed: tuple[str, ...]) -> str | Non
     if value is not None and value not in allowed:
         raise TwinRequestError(f"{name} must be one of {', '.join(allowed)}, not {value!r}")
     return value
+
+
+def _modifiers(level: str | None, extent: str | None) -> tuple[str | None, str | None]:
+    """The ``level`` and ``extent`` serialization modifiers, checked (400 if unknown)."""
+    return (_choice("level", level, ("core", "deep")),
+            _choice("extent", extent, ("withBlobValue", "withoutBlobValue")))
 
 
 def _bool(name: str, value: str | None) -> bool | None:
@@ -99,17 +106,27 @@ def _id(encoded: str) -> str:
     return b64url_decode(encoded)
 
 
-def current_submodel(request: Request) -> model.Submodel:
-    """The submodel a request is about, directly or through a shell (then it must be there)."""
+def current_submodel(request: Request, submodel_id: str) -> model.Submodel:
+    """The submodel a request is about, directly or through a shell (then it must be there).
+
+    ``submodel_id`` is a parameter (not only read from the path) so that the OpenAPI
+    description declares it; ``aas_id`` is declared by :func:`shell_in_path`.
+    """
     store: TwinStore = request.app.state.store
-    params = request.path_params
-    sm_id = _id(params["submodel_id"])
-    if "aas_id" in params:
-        return store.shell_submodel(_id(params["aas_id"]), sm_id)
+    sm_id = _id(submodel_id)
+    if "aas_id" in request.path_params:
+        return store.shell_submodel(_id(request.path_params["aas_id"]), sm_id)
     return store.submodel(sm_id)
 
 
+def shell_in_path(request: Request, aas_id: str) -> None:
+    """The shell of ``/shells/{aas_id}/submodels/...``: declared in OpenAPI, 404 if unknown."""
+    store: TwinStore = request.app.state.store
+    store.shell(_id(aas_id))
+
+
 SubmodelDep = Annotated[model.Submodel, Depends(current_submodel)]
+ArgumentParser = Callable[[model.Operation, Any], dict[str, Any]]
 IdShortQ = Annotated[str | None, Query(alias="idShort")]
 AssetIdsQ = Annotated[list[str] | None, Query(alias="assetIds")]
 SemanticIdQ = Annotated[str | None, Query(alias="semanticId")]
@@ -130,7 +147,9 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
 
     ``control_transport`` lets tests route delegated invocations to an in-process service.
     """
-    app = FastAPI(title=title, version="3.0")
+    # every 4xx answer is the spec's Result (this also replaces FastAPI's default 422 schema:
+    # validation errors are answered with 400, see .errors)
+    app = FastAPI(title=title, version="3.0", responses=RESULT_RESPONSES)
     app.state.store = store
     install_error_handlers(app)
     root = APIRouter()
@@ -172,13 +191,16 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
         if id_short is not None:
             shells = [s for s in shells if s.id_short == id_short]
         for encoded in asset_ids or []:
+            bad = TwinRequestError(
+                f"assetIds: {encoded!r} is not a base64url-encoded SpecificAssetId")
             try:
                 wanted = json.loads(b64url_decode(encoded))
-                name, value = wanted["name"], wanted["value"]
-            except (ValueError, TypeError, KeyError):
-                raise TwinRequestError(
-                    f"assetIds: {encoded!r} is not a base64url-encoded SpecificAssetId") from None
-            shells = [s for s in shells if _has_asset_id(s, str(name), str(value))]
+            except ValueError:
+                raise bad from None
+            if not isinstance(wanted, dict) or not {"name", "value"} <= set(wanted):
+                raise bad
+            shells = [s for s in shells
+                      if _has_asset_id(s, str(wanted["name"]), str(wanted["value"]))]
         return shells
 
     @root.get("/shells")
@@ -234,13 +256,12 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
                    and any(k.value == wanted for k in s.semantic_id.key)]
         return sms
 
-    def submodel_list(kind: str):  # type: ignore[no-untyped-def]
+    def submodel_list(kind: str) -> Callable[..., Any]:
         def handler(limit: str | None = None, cursor: str | None = None,
                     id_short: IdShortQ = None,
                     semantic_id: SemanticIdQ = None,
                     level: str | None = None, extent: str | None = None) -> dict[str, Any]:
-            level = _choice("level", level, ("core", "deep"))
-            extent = _choice("extent", extent, ("withBlobValue", "withoutBlobValue"))
+            level, extent = _modifiers(level, extent)
             sms = filtered_submodels(id_short, semantic_id)
             if kind == "$path":
                 # paging applies to the result list: here the idShort paths of all submodels
@@ -256,11 +277,10 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
         root.add_api_route("/submodels" + suffix, submodel_list(kind), methods=["GET"])
 
     # one submodel: under /submodels/{id} and under /shells/{aas}/submodels/{id} -------------
-    def submodel_form(kind: str):  # type: ignore[no-untyped-def]
+    def submodel_form(kind: str) -> Callable[..., Any]:
         def handler(sm: SubmodelDep, level: str | None = None,
                     extent: str | None = None) -> Any:
-            level = _choice("level", level, ("core", "deep"))
-            extent = _choice("extent", extent, ("withBlobValue", "withoutBlobValue"))
+            level, extent = _modifiers(level, extent)
             return _submodel_form(kind, sm, level, extent)
         return handler
 
@@ -270,12 +290,11 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
         if not suffix:
             sub.add_api_route("", submodel_form(kind), methods=["GET"])
 
-    def elements_list(kind: str):  # type: ignore[no-untyped-def]
+    def elements_list(kind: str) -> Callable[..., Any]:
         def handler(sm: SubmodelDep, limit: str | None = None,
                     cursor: str | None = None, level: str | None = None,
                     extent: str | None = None) -> dict[str, Any]:
-            level = _choice("level", level, ("core", "deep"))
-            extent = _choice("extent", extent, ("withBlobValue", "withoutBlobValue"))
+            level, extent = _modifiers(level, extent)
             if kind == "$path":  # paging applies to the list of paths
                 return _paged(ser.element_paths(sm, "", level), limit, cursor)
             elements = list(sm.submodel_element)
@@ -297,11 +316,10 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
                          ("$reference", "/$reference"), ("$path", "/$path")):
         sub.add_api_route("/submodel-elements" + suffix, elements_list(kind), methods=["GET"])
 
-    def element_form(kind: str):  # type: ignore[no-untyped-def]
+    def element_form(kind: str) -> Callable[..., Any]:
         def handler(path: str, sm: SubmodelDep,
                     level: str | None = None, extent: str | None = None) -> Any:
-            level = _choice("level", level, ("core", "deep"))
-            extent = _choice("extent", extent, ("withBlobValue", "withoutBlobValue"))
+            level, extent = _modifiers(level, extent)
             return _element_form(kind, store.element(sm, path), level, extent, path=path)
         return handler
 
@@ -332,13 +350,18 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
         except ValueError as exc:
             raise TwinRequestError(f"the body is not JSON: {exc}") from exc
 
+    async def run_operation(path: str, request: Request, sm: model.Submodel,
+                            parse: ArgumentParser) -> tuple[bool, str, list[dict[str, Any]]]:
+        """Read the arguments (full or value-only form) and delegate to the control service."""
+        op = operation_at(sm, path)
+        params = parse(op, await read_body(request))
+        return await invoke_operation(op, params, transport=control_transport,
+                                      timeout=invoke_timeout)
+
     @sub.post("/submodel-elements/{path}/invoke")
     async def invoke(path: str, request: Request,
                      sm: SubmodelDep) -> dict[str, Any]:
-        op = operation_at(sm, path)
-        params = parse_arguments(op, await read_body(request))
-        ok, text, messages = await invoke_operation(
-            op, params, transport=control_transport, timeout=invoke_timeout)
+        ok, text, messages = await run_operation(path, request, sm, parse_arguments)
         outputs = [model.Property("Success", model.datatypes.Boolean, ok),
                    model.Property("Response", model.datatypes.String, text or None)]
         return {"executionState": "Completed" if ok else "Failed", "success": ok,
@@ -348,10 +371,7 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
     @sub.post("/submodel-elements/{path}/invoke/$value")
     async def invoke_value(path: str, request: Request,
                            sm: SubmodelDep) -> dict[str, Any]:
-        op = operation_at(sm, path)
-        params = parse_value_arguments(op, await read_body(request))
-        ok, text, messages = await invoke_operation(
-            op, params, transport=control_transport, timeout=invoke_timeout)
+        ok, text, messages = await run_operation(path, request, sm, parse_value_arguments)
         return {"executionState": "Completed" if ok else "Failed", "success": ok,
                 "messages": messages, "outputArguments": {"Success": ok, "Response": text}}
 
@@ -383,7 +403,8 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
     # literal routes (/submodels/$metadata) before the parametrised ones (/submodels/{id})
     app.include_router(root, prefix=base)
     app.include_router(sub, prefix=base + "/submodels/{submodel_id}")
-    app.include_router(sub, prefix=base + "/shells/{aas_id}/submodels/{submodel_id}")
+    app.include_router(sub, prefix=base + "/shells/{aas_id}/submodels/{submodel_id}",
+                       dependencies=[Depends(shell_in_path)])
     return app
 
 

@@ -3,15 +3,48 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from flexprod.errors import TwinError, TwinNotFoundError, TwinRequestError
 
-__all__ = ["install_error_handlers", "result_body", "status_for", "timestamp"]
+__all__ = [
+    "RESULT_RESPONSES",
+    "ResultBody",
+    "ResultMessage",
+    "install_error_handlers",
+    "result_body",
+    "status_for",
+    "timestamp",
+]
+
+
+class ResultMessage(BaseModel):
+    """One message of the spec's Result (IDTA 01002, Message)."""
+
+    code: str
+    messageType: str  # noqa: N815 - the spec's name
+    text: str
+    timestamp: str
+
+
+class ResultBody(BaseModel):
+    """The spec's Result: what every error answer of the AAS API carries."""
+
+    messages: list[ResultMessage]
+
+
+#: OpenAPI ``responses`` for every route: any 4xx is a Result body
+RESULT_RESPONSES: dict[int | str, dict[str, Any]] = {
+    "4XX": {"model": ResultBody,
+            "description": "the request was refused: 400 malformed (bad base64url id, cursor, "
+                           "idShort path, query value), 404 no such object, 405 read-only"},
+}
 
 
 def timestamp() -> str:

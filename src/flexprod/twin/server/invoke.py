@@ -12,12 +12,11 @@ from typing import Any
 
 import httpx
 from basyx.aas import model
-from basyx.aas.adapter.json import StrictAASFromJsonDecoder
 
 from flexprod.errors import TwinRequestError
 from flexprod.twin.builder import DELEGATION_QUALIFIER
 from flexprod.twin.server.errors import timestamp
-from flexprod.twin.values import decode_value, name_of
+from flexprod.twin.values import aas_object, decode_value, name_of
 
 __all__ = ["delegation_url", "invoke_operation", "parse_arguments", "parse_value_arguments"]
 
@@ -46,10 +45,7 @@ def parse_arguments(op: model.Operation, body: Any) -> dict[str, Any]:
         for arg in args:
             if not isinstance(arg, dict) or not isinstance(arg.get("value"), dict):
                 raise TwinRequestError(f"each of {key} must be {{'value': <SubmodelElement>}}")
-            try:
-                element = json.loads(json.dumps(arg["value"]), cls=StrictAASFromJsonDecoder)
-            except (ValueError, TypeError, KeyError) as exc:
-                raise TwinRequestError(f"cannot read an input argument: {exc}") from exc
+            element = aas_object(arg["value"], TwinRequestError, "an input argument")
             if not isinstance(element, model.SubmodelElement):
                 raise TwinRequestError("an input argument must be a submodel element")
             params.update(_bind(declared, str(element.id_short), decode_value(element)))

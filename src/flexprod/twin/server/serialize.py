@@ -4,6 +4,7 @@ $value (value-only, IDTA 01002 §11.4), $reference and $path.
 
 from __future__ import annotations
 
+import base64
 import json
 from typing import Any
 
@@ -11,7 +12,7 @@ from basyx.aas import model
 from basyx.aas.adapter.json import AASToJsonEncoder
 
 from flexprod.errors import TwinRequestError
-from flexprod.twin.values import children
+from flexprod.twin.values import children, plain_value
 
 __all__ = [
     "apply_extent",
@@ -140,8 +141,6 @@ def value_only(obj: model.Submodel | model.SubmodelElement, level: str | None = 
     if isinstance(obj, model.Blob):
         blob: dict[str, Any] = {"contentType": obj.content_type}
         if extent == "withBlobValue" and obj.value is not None:
-            import base64
-
             blob["value"] = base64.b64encode(obj.value).decode("ascii")
         return blob
     if isinstance(obj, model.ReferenceElement):
@@ -163,15 +162,7 @@ def _has_value(e: model.SubmodelElement) -> bool:
 
 def _typed(value: Any, value_type: type) -> Any:
     """Numbers and booleans as JSON numbers/booleans, everything else as its XSD string."""
-    if value is None:
-        return None
-    if isinstance(value, bool):
-        return bool(value)
-    if isinstance(value, int):
-        return int(value)
-    if isinstance(value, float):
-        return float(value)
-    return model.datatypes.xsd_repr(value)
+    return None if value is None else plain_value(value)
 
 
 def element_paths(obj: model.Submodel | model.SubmodelElement, prefix: str,
