@@ -162,3 +162,20 @@ def test_descriptions_hold_no_infinite_numbers(raw: dict, mutate, path_part: str
     with pytest.raises(DescriptionError) as info:
         parse_description(data)
     assert path_part in str(info.value)
+
+
+def test_event_message_templates_are_checked(raw: dict, tmp_path: Path) -> None:
+    data = copy.deepcopy(raw)
+    func = data["modules"][2]["components"][0]["functionalities"][0]
+    assert func["name"] == "move_dock"
+    func["message"] = "{module} has docked with {destination}."
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump(data))
+    with pytest.raises(DescriptionError) as exc:
+        load_description(f)
+    assert "functionalities[0] (move_dock).message" in str(exc.value)
+    assert "unknown placeholder {destination}" in str(exc.value)
+    func["message"] = "{module} has docked with {target!r}."
+    f.write_text(yaml.safe_dump(data))
+    with pytest.raises(DescriptionError, match="plain names"):
+        load_description(f)

@@ -167,7 +167,7 @@ def test_events_since_text_history_and_stream(client: TestClient) -> None:
     assert client.get("/events", params={"since": 2}).json() == [load]
     text = client.get("/events", params={"format": "text"}).text.splitlines()
     assert text[1].startswith("[robotino_7] [00:00:")
-    assert "move_dock (target=storage_1)" in text[1]
+    assert text[1].endswith("Transport robot Robotino_7 has docked with storage_1.")
     hist = client.get("/workpieces/wp-steel-1/history").json()["events"]
     assert [e["functionality"] for e in hist] == ["retrieve", "load"]
     with client.stream("GET", "/events/stream", params={"since": 1, "limit": 2}) as r:
@@ -236,3 +236,24 @@ def test_serving_selected_modules_only(sim: SimulatedPlant) -> None:
         assert c.post("/cnc_1/functionalities/clamp").status_code == 404
         assert c.get("/").json()["modules"] == ["robotino_7"]
         assert c.get("/state").status_code == 200
+
+
+def test_a_functionality_without_a_message_template_gets_a_generic_sentence() -> None:
+    import asyncio
+
+    from flexprod.model import load_description
+    from flexprod.plant.simulator import SimulatedPlant
+
+    desc = load_description()
+    robot = desc.module("robotino_7")
+    assert robot is not None
+    comp = robot.components[0]
+    funcs = [f.model_copy(update={"message": None}) if f.name == "move_dock" else f
+             for f in comp.functionalities]
+    comps = [comp.model_copy(update={"functionalities": funcs}), *robot.components[1:]]
+    modules = [m.model_copy(update={"components": comps}) if m.id == "robotino_7" else m
+               for m in desc.modules]
+    plant = SimulatedPlant(desc.model_copy(update={"modules": modules}))
+    asyncio.run(plant.call("robotino_7", "move_dock", {"target": "cnc_1"}))
+    last = plant.events.since(0)[-1]
+    assert last.message.startswith("Transport robot Robotino_7 finished move_dock (target=cnc_1)")

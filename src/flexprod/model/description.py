@@ -12,6 +12,7 @@ duplicate id, an expression using an unknown state variable). Both raise
 
 from __future__ import annotations
 
+import string
 from pathlib import Path
 from typing import Any, Literal
 
@@ -96,10 +97,16 @@ class FunctionalitySpec(_Strict):
     the module's ``speed_m_s``) is added; ``duration_param`` names a numeric parameter whose
     value, in seconds, is the duration instead (``duration_s`` stays the nominal one, used when
     the parameter has no value).
+
+    ``message`` is the sentence the event log writes when the call succeeds, in the paper's
+    style ("Robotino_7 has docked with cnc_1."): a template whose ``{placeholders}`` are the
+    call's parameters, the module's state variables (after the call), ``{module}`` (the
+    module's name), ``{module_id}`` and ``{workpiece}``.
     """
 
     name: str = Field(pattern=r"^[a-z_][a-z0-9_]*$")
     description: str
+    message: str | None = None
     parameters: list[ParameterSpec] = []
     preconditions: list[Clause] = []
     effects: list[Clause] = []
@@ -394,6 +401,8 @@ def check_references(plant: PlantDescription, *, file: str = "<memory>") -> None
                 if func.duration_param is not None:
                     _check_duration_param(func, fail, f"{fpath}.duration_param")
                 scope = set(var_names) | set(pnames)
+                if func.message is not None:
+                    _check_message(func.message, scope | MESSAGE_NAMES, fail, f"{fpath}.message")
                 for i, cl in enumerate(func.preconditions):
                     _check_expr(cl.expr, scope, set(), fail, f"{fpath}.preconditions[{i}]", False)
                 for i, cl in enumerate(func.effects):
@@ -468,6 +477,27 @@ def _check_var(var: StateVarSpec, module_ids: list[str], fail: Any, path: str) -
         allowed = module_ids + (var.values or [])
         if var.initial not in allowed:
             fail(f"{path}.initial", f"{var.initial!r} is not a module id or one of {var.values}")
+
+
+#: placeholders every event message may use besides parameters and state variables
+MESSAGE_NAMES = frozenset({"module", "module_id", "workpiece"})
+
+
+def _check_message(template: str, known: set[str] | frozenset[str], fail: Any,
+                   path: str) -> None:
+    try:
+        parts = list(string.Formatter().parse(template))
+    except ValueError as exc:
+        fail(path, f"{template!r}: not a valid message template ({exc})")
+        return
+    for _, name, spec, conv in parts:
+        if name is None:
+            continue
+        if spec or conv or not name.isidentifier():
+            fail(path, f"{template!r}: write placeholders as plain names, e.g. {{target}}")
+        elif name not in known:
+            fail(path, f"{template!r}: unknown placeholder {{{name}}} "
+                 f"(known: {', '.join(sorted(known))})")
 
 
 def _check_duration_param(func: FunctionalitySpec, fail: Any, path: str) -> None:

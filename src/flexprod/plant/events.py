@@ -83,9 +83,28 @@ def _params_text(params: dict[str, Any]) -> str:
     return " (" + ", ".join(f"{k}={v}" for k, v in shown.items()) + ")"
 
 
+class _Blank(dict[str, Any]):
+    """Placeholders without a value (a parameter left out) read as "-"."""
+
+    def __missing__(self, key: str) -> str:
+        return "-"
+
+
 def call_message(mod: ModuleSpec, func: FunctionalitySpec, params: dict[str, Any],
-                 data: dict[str, Any], workpiece: str | None) -> str:
-    """A sentence for a successful call, built only from the description and the outcome."""
+                 data: dict[str, Any], workpiece: str | None,
+                 values: dict[str, Any] | None = None) -> str:
+    """A sentence for a successful call, built only from the description and the outcome.
+
+    The functionality's own ``message`` template (the paper's "Robotino has docked with
+    cnc_1.") is used where the description has one; ``values`` fills its placeholders. The
+    generic sentence says what moved and what was gained, which a template says in its words
+    (and the event's data holds in any case).
+    """
+    if func.message is not None:
+        fields = {**(values or {}), **{k: v for k, v in params.items() if v is not None},
+                  "module": module_title(mod), "module_id": mod.id,
+                  "workpiece": workpiece or "the workpiece"}
+        return func.message.format_map(_Blank(fields))
     text = (f"{module_title(mod)} finished {func.name}{_params_text(params)}: "
             f"{func.description.strip().rstrip('.')}.")
     if data.get("moved_from") and data.get("moved_to"):

@@ -562,4 +562,5 @@ class SimulatedPlant:
         return self.events.append(
             time_s=end, module=mod.id, kind="call", component=self._component(mod, func),
             functionality=func.name, params=result.params, workpieces=involved,
-            message=call_message(mod, func, result.params, data, wp), data=data)
+            message=call_message(mod, func, result.params, data, wp,
+                                 result.state.vars.get(mod.id)), data=data)

@@ -105,6 +105,7 @@ modules:
         functionalities:
           - name: retrieve
             description: move the workpiece in the given slot to the handover port
+            message: "{module} has retrieved {workpiece} from slot {slot}."
             parameters:
               - {name: slot, type: enum, enum: [A1, A2, A3, A4, A5, A6, A7, A8, B1, B2, B3, B4, B5, B6, B7, B8], description: "the slot to take the workpiece from"}
             preconditions:
@@ -115,6 +116,7 @@ modules:
             duration_s: 8
           - name: store
             description: move the workpiece at the handover port into the given free slot
+            message: "{module} has stored {workpiece} in slot {slot}."
             parameters:
               - {name: slot, type: enum, enum: [A1, A2, A3, A4, A5, A6, A7, A8, B1, B2, B3, B4, B5, B6, B7, B8], description: "the free slot to put the workpiece into"}
             preconditions:
@@ -166,6 +168,7 @@ modules:
         functionalities:
           - name: check_raw_material
             description: check that the raw material on the table is suitable for production
+            message: "{module} has checked the raw material of {workpiece}."
             preconditions:
               - {expr: "holds('port')", text: "a workpiece must be on the inspection table"}
               - {expr: "wp.material in limits('inspect')", text: "the material must be one the inspection supports"}
@@ -175,6 +178,7 @@ modules:
             duration_s: 15
           - name: check_faulty_material
             description: check a returned, faulty product for its faults before it is reprocessed
+            message: "{module} has checked the faulty material of {workpiece}."
             preconditions:
               - {expr: "holds('port')", text: "a workpiece must be on the inspection table"}
               - {expr: "wp.returned", text: "the workpiece must be a returned product"}
@@ -184,6 +188,7 @@ modules:
             duration_s: 20
           - name: test_quality
             description: test the quality of the product so that it meets the specification
+            message: "{module} has tested the quality of {workpiece}."
             parameters:
               - {name: tolerance_mm, type: float, minimum: 0.01, maximum: 1.0, default: 0.1, unit: mm, required: false, description: "the allowed deviation"}
             preconditions:
@@ -243,6 +248,7 @@ modules:
         functionalities:
           - name: move_dock
             description: move the transport robot to a module and dock it to the module
+            message: "{module} has docked with {target}."
             parameters:
               - {name: target, type: module, description: "the module to move to and dock with"}
             preconditions:
@@ -255,6 +261,7 @@ modules:
             travel_to: target
           - name: load
             description: take a workpiece from the module the robot is docked to and load it onto the robot
+            message: "{module} has loaded {workpiece} at {location}."
             preconditions:
               - {expr: "docked", text: "the robot must be docked to a module"}
               - {expr: "free('tray')", text: "the robot must not carry a workpiece"}
@@ -265,6 +272,7 @@ modules:
             duration_s: 5
           - name: unload
             description: unload the workpiece from the robot and give it to the module the robot is docked to
+            message: "{module} has unloaded {workpiece} at {location}."
             preconditions:
               - {expr: "docked", text: "the robot must be docked to a module"}
               - {expr: "holds('tray')", text: "the robot must carry a workpiece"}
@@ -275,6 +283,7 @@ modules:
             duration_s: 5
           - name: undock
             description: detach the transport robot from the module it is docked to
+            message: "{module} has undocked from {location}."
             preconditions:
               - {expr: "docked", text: "the robot must be docked to a module"}
             effects:
@@ -282,6 +291,7 @@ modules:
             duration_s: 2
           - name: leave_area
             description: drive the robot with its workpiece out of the production area and hand the product over for shipping
+            message: "{module} has left the production area with {workpiece}."
             preconditions:
               - {expr: "not docked", text: "the robot must not be docked"}
               - {expr: "holds('tray')", text: "the robot must carry the product"}
@@ -339,6 +349,7 @@ modules:
         functionalities:
           - name: clamp
             description: clamp the workpiece in the fixture
+            message: "{module} has clamped {workpiece}."
             preconditions:
               - {expr: "holds('port')", text: "a workpiece must be in the fixture"}
               - {expr: "not clamped", text: "the workpiece must not be clamped already"}
@@ -347,6 +358,7 @@ modules:
             duration_s: 2
           - name: unclamp
             description: release the workpiece from the fixture
+            message: "{module} has released {workpiece}."
             preconditions:
               - {expr: "clamped", text: "the workpiece must be clamped"}
               - {expr: "spindle == 'off'", text: "the spindle must be stopped"}
@@ -360,6 +372,7 @@ modules:
         functionalities:
           - name: close_door
             description: close the machine door
+            message: "{module} has closed its door."
             preconditions:
               - {expr: "door == 'open'", text: "the door must be open"}
             effects:
@@ -367,6 +380,7 @@ modules:
             duration_s: 3
           - name: open_door
             description: open the machine door
+            message: "{module} has opened its door."
             preconditions:
               - {expr: "door == 'closed'", text: "the door must be closed"}
               - {expr: "spindle == 'off'", text: "the spindle must be stopped"}
@@ -380,6 +394,7 @@ modules:
         functionalities:
           - name: select_tool
             description: change the tool in the spindle
+            message: "{module} has changed to the {tool} tool."
             parameters:
               - {name: tool, type: enum, enum: [drill, mill, polish], description: "the tool to put into the spindle"}
             preconditions:
@@ -389,6 +404,7 @@ modules:
             duration_s: 6
           - name: start_spindle
             description: start the spindle at the given speed
+            message: "{module} has started the spindle at {rpm} rpm."
             parameters:
               - {name: rpm, type: int, minimum: 500, maximum: 12000, default: 6000, required: false, unit: 1/min, description: "the spindle speed"}
             preconditions:
@@ -401,6 +417,7 @@ modules:
             duration_s: 3
           - name: stop_spindle
             description: stop the spindle
+            message: "{module} has stopped the spindle."
             preconditions:
               - {expr: "spindle == 'on'", text: "the spindle must be running"}
             effects:
@@ -413,6 +430,7 @@ modules:
         functionalities:
           - name: drill
             description: drill a hole into the clamped workpiece
+            message: "{module} has drilled a hole into {workpiece}."
             parameters:
               - {name: diameter_mm, type: float, minimum: 1, maximum: 20, default: 6, required: false, unit: mm, description: "the hole diameter"}
               - {name: depth_mm, type: float, minimum: 0.5, maximum: 50, default: 5, required: false, unit: mm, description: "the hole depth"}
@@ -425,6 +443,7 @@ modules:
             duration_s: 40
           - name: mill
             description: mill the clamped workpiece to a contour (for example a nameplate)
+            message: "{module} has milled {workpiece}."
             parameters:
               - {name: depth_mm, type: float, minimum: 0.1, maximum: 20, default: 2, required: false, unit: mm, description: "the milling depth"}
             preconditions:
@@ -436,6 +455,7 @@ modules:
             duration_s: 90
           - name: polish
             description: polish the surface of the clamped workpiece
+            message: "{module} has polished {workpiece}."
             parameters:
               - {name: passes, type: int, minimum: 1, maximum: 10, default: 2, required: false, description: "the number of polishing passes"}
             preconditions:
@@ -497,6 +517,7 @@ modules:
         functionalities:
           - name: select_color
             description: load a paint colour
+            message: "{module} has loaded {color} paint."
             parameters:
               - {name: color, type: enum, enum: [black, white, red, blue, green, yellow], default: black, required: false, description: "the colour to load"}
             preconditions: []
@@ -510,6 +531,7 @@ modules:
         functionalities:
           - name: coat
             description: coat the workpiece on the table with the loaded colour
+            message: "{module} has coated {workpiece} in {color}."
             parameters:
               - {name: thickness_um, type: int, minimum: 10, maximum: 200, default: 50, required: false, unit: um, description: "the coat thickness"}
             preconditions:
@@ -528,6 +550,7 @@ modules:
         functionalities:
           - name: print_pattern
             description: print a pattern (for example a logo) on the surface with paint
+            message: "{module} has printed the pattern {pattern} on {workpiece} in {color}."
             parameters:
               - {name: pattern, type: str, default: logo, required: false, description: "the name of the pattern to print"}
             preconditions:
@@ -546,6 +569,7 @@ modules:
         functionalities:
           - name: dry
             description: dry the paint on the workpiece
+            message: "{module} has dried the paint on {workpiece}."
             parameters:
               - {name: duration_s, type: int, minimum: 10, maximum: 600, default: 60, required: false, unit: s, description: "drying time"}
             preconditions:
@@ -597,6 +621,7 @@ modules:
         functionalities:
           - name: focus
             description: focus the laser head on the workpiece on the bed
+            message: "{module} has focused the laser on {workpiece}."
             parameters:
               - {name: height_mm, type: float, minimum: 0, maximum: 50, default: 3, required: false, unit: mm, description: "the workpiece thickness"}
             preconditions:
@@ -607,6 +632,7 @@ modules:
             duration_s: 4
           - name: engrave
             description: engrave (print) a pattern such as a logo into the surface with the laser
+            message: "{module} has engraved the pattern {pattern} into {workpiece}."
             parameters:
               - {name: pattern, type: str, default: logo, required: false, description: "the name of the pattern to engrave"}
               - {name: power_pct, type: int, minimum: 5, maximum: 100, default: 60, required: false, unit: "%", description: "the laser power"}
@@ -618,6 +644,7 @@ modules:
             duration_s: 50
           - name: park_head
             description: move the laser head to its parking position so the workpiece can be taken
+            message: "{module} has parked the laser head."
             preconditions:
               - {expr: "focused", text: "the head must be focused"}
             effects:

@@ -366,6 +366,8 @@ def _functionality(m: ModuleSpec, c: ComponentSpec, f: FunctionalitySpec, contro
         _clauses("Effects", list(f.effects)), prop("DurationS", float(f.duration_s)),
         prop("Retryable", f.retryable),
     ]
+    if f.message is not None:
+        elements.append(prop("EventMessage", f.message))
     if f.travel_to is not None:
         elements.append(prop("TravelTo", f.travel_to))
     if f.duration_param is not None:

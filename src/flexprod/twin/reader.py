@@ -224,7 +224,8 @@ def _read_module(shell: model.AssetAdministrationShell, get_shell: GetShell,
     for e in children(_need(sms, sem.own("Functionalities"), where)):
         func = FunctionalitySpec(
             name=_str(e, "Name"), description=_str(e, "Description"),
-            parameters=_parameters(e), preconditions=_clauses(e, "Preconditions"),
+            message=_opt_str(e, "EventMessage"), parameters=_parameters(e),
+            preconditions=_clauses(e, "Preconditions"),
             effects=_clauses(e, "Effects"), duration_s=float(_opt_value(e, "DurationS")),
             travel_to=_opt_str(e, "TravelTo"), duration_param=_opt_str(e, "DurationParam"),
             retryable=read_bool(e, "Retryable", True),
