@@ -6,10 +6,7 @@ every base URL that is not loopback, and the fake server runs on 127.0.0.1.
 
 from __future__ import annotations
 
-import json
-import threading
 from collections.abc import Iterator
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
 import pytest
@@ -17,6 +14,7 @@ import pytest
 from flexprod.model import PlantDescription, PlantState, initial_state, load_description
 from flexprod.model.state import WorkpieceState
 from flexprod.twin.view import TwinPlant, twin_from_description
+from testkit import FakeOpenAI
 
 CONTROL = "http://127.0.0.1:5010"
 PAPER_CONTROL = "http://129.69.102.129:5010"
@@ -63,74 +61,11 @@ def returned_state(state: PlantState) -> PlantState:
     return state
 
 
-class FakeOpenAI:
-    """A tiny OpenAI-compatible server: canned completions, every request recorded."""
-
-    def __init__(self) -> None:
-        self.answers: list[str] = []
-        self.requests: list[dict[str, Any]] = []
-        self.paths: list[str] = []
-        self.reject_schema = False
-        fake = self
-
-        class Handler(BaseHTTPRequestHandler):
-            def log_message(self, *args: Any) -> None:
-                pass
-
-            def _send(self, code: int, body: dict[str, Any]) -> None:
-                data = json.dumps(body).encode()
-                self.send_response(code)
-                self.send_header("Content-Type", "application/json")
-                self.send_header("Content-Length", str(len(data)))
-                self.end_headers()
-                self.wfile.write(data)
-
-            def do_GET(self) -> None:  # noqa: N802
-                fake.paths.append(self.path)
-                self._send(404, {"error": {"message": "not found"}})
-
-            def do_POST(self) -> None:  # noqa: N802
-                fake.paths.append(self.path)
-                length = int(self.headers.get("Content-Length", 0))
-                body = json.loads(self.rfile.read(length) or b"{}")
-                if self.path != "/v1/chat/completions":
-                    self._send(404, {"error": {"message": f"no route {self.path}"}})
-                    return
-                fake.requests.append(body)
-                if fake.reject_schema and "response_format" in body:
-                    self._send(400, {"error": {"message": "response_format is not supported",
-                                               "type": "invalid_request_error"}})
-                    return
-                index = min(len([r for r in fake.requests if not (
-                    fake.reject_schema and "response_format" in r)]) - 1, len(fake.answers) - 1)
-                text = fake.answers[index] if fake.answers else ""
-                self._send(200, {
-                    "id": f"chatcmpl-{len(fake.requests)}", "object": "chat.completion",
-                    "created": 0, "model": body.get("model", "fake"),
-                    "choices": [{"index": 0, "finish_reason": "stop",
-                                 "message": {"role": "assistant", "content": text}}],
-                    "usage": {"prompt_tokens": 100 + len(fake.requests),
-                              "completion_tokens": 50, "total_tokens": 150}})
-
-        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.url = f"http://127.0.0.1:{self.server.server_address[1]}"
-        self.thread = threading.Thread(target=self.server.serve_forever, args=(0.05,),
-                                       daemon=True)
-
-    @property
-    def base_url(self) -> str:
-        return self.url + "/v1"
-
-
 @pytest.fixture
 def fake_openai() -> Iterator[FakeOpenAI]:
-    fake = FakeOpenAI()
-    fake.thread.start()
-    try:
+    """A fake OpenAI server on loopback; a test sets ``fake_openai.answers``."""
+    with FakeOpenAI() as fake:
         yield fake
-    finally:
-        fake.server.shutdown()
-        fake.server.server_close()
 
 
 @pytest.fixture

@@ -3,17 +3,13 @@
 from __future__ import annotations
 
 import json
-import socket
 import threading
-import time
 from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
-import httpx
 import pytest
 from fastapi import FastAPI
-from fastapi.testclient import TestClient
 from typer.testing import CliRunner
 
 from flexprod.agents.manager import plan
@@ -21,6 +17,7 @@ from flexprod.agents.prompts import manager_prompt, operator_prompt
 from flexprod.agents.types import SkillStep
 from flexprod.model import PlantDescription, PlantState, initial_state
 from flexprod.twin.view import TwinPlant, twin_from_description
+from testkit import AppTransport
 
 from .test_agents_planner import RETURNED_TASK
 
@@ -29,18 +26,6 @@ server = pytest.importorskip("flexprod.twin.server")
 client_mod = pytest.importorskip("flexprod.twin.client")
 
 CONTROL = "http://127.0.0.1:5010"
-
-
-class AppTransport(httpx.BaseTransport):
-    """A sync httpx transport into an ASGI app (for the sync TwinClient, in process)."""
-
-    def __init__(self, app: FastAPI):
-        self.client = TestClient(app)
-
-    def handle_request(self, request: httpx.Request) -> httpx.Response:
-        r = self.client.request(request.method, str(request.url), headers=request.headers,
-                                content=request.read())
-        return httpx.Response(r.status_code, headers=r.headers, content=r.content)
 
 
 @pytest.fixture(scope="module")
@@ -75,16 +60,10 @@ def test_prompts_from_the_aas_hold_the_aas_urls(aas_twin: TwinPlant,
     assert "(M1) drilling, (M2) milling, (M3) polishing" in manager_prompt(aas_twin, "x", state)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture
 def live_aas_and_status(desc: PlantDescription) -> Iterator[tuple[str, list[str]]]:
     """A live AAS server (uvicorn) whose twin points at a live stub of the status services."""
-    import uvicorn
+    from flexprod.stack import ServerThread
 
     state = initial_state(desc)
     hits: list[str] = []
@@ -111,18 +90,11 @@ def live_aas_and_status(desc: PlantDescription) -> Iterator[tuple[str, list[str]
     threading.Thread(target=status.serve_forever, args=(0.05,), daemon=True).start()
     control = f"http://127.0.0.1:{status.server_address[1]}"
     app = server.create_aas_app(server.TwinStore(builder.build_twin(desc, control)))
-    port = _free_port()
-    srv = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 10
-    while not srv.started and time.monotonic() < deadline:
-        time.sleep(0.02)
+    aas = ServerThread(app, name="AAS server").start()
     try:
-        yield f"http://127.0.0.1:{port}", hits
+        yield aas.url, hits
     finally:
-        srv.should_exit = True
-        thread.join(5)
+        aas.stop()
         status.shutdown()
         status.server_close()
 

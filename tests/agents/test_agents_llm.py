@@ -18,8 +18,9 @@ from flexprod.agents.verifier import verify_process
 from flexprod.errors import BackendError, PlanRefused
 from flexprod.model import PlantDescription, PlantState, apply_call, initial_state
 from flexprod.twin.view import TwinPlant, twin_from_description
+from testkit import FakeOpenAI
 
-from .conftest import PAPER_CONTROL, FakeOpenAI
+from .conftest import PAPER_CONTROL
 from .paper import TABLE2_COMPLETION, TABLE2_CORRECTED, TABLE3_COMPLETION, TABLE3_JSON
 from .test_agents_planner import RETURNED_TASK
 
@@ -219,3 +220,58 @@ def test_a_server_without_json_schema_still_plans_in_plain_text(fake_openai: Fak
     assert len(sent) == 3 and "response_format" in sent[0]
     assert all("response_format" not in r for r in sent[1:])  # asked once, then never again
     assert not any(e.structured for e in agent.backend.transcript)
+
+
+def test_the_first_round_is_kept_before_repair(fake_openai: FakeOpenAI, twin: TwinPlant,
+                                               returned_state: PlantState) -> None:
+    fake_openai.answers = [TABLE2_COMPLETION, TABLE2_CORRECTED]
+    plan = ManagerAgent(backend(fake_openai)).plan(RETURNED_TASK, twin, returned_state)
+    assert plan.outcome == "planned" and plan.rounds == 2
+    assert plan.first_round == "planned"
+    assert [s.skill for s in plan.first_round_steps] == ["S1", "T1", "P2", "T1", "I3", "T1",
+                                                         "S2"]
+    assert plan.first_round_steps[1].params == {"from": "storage_1", "to": "painting_1"}
+    assert plan.first_round_steps != plan.steps
+
+
+@pytest.mark.parametrize(("first_answer", "expected"), [
+    ("I would rather not say.", "unreadable"),
+    ("Refused: the plant cannot do this.", "refused"),
+])
+def test_an_unreadable_or_refused_first_round_is_recorded(
+        fake_openai: FakeOpenAI, twin: TwinPlant, returned_state: PlantState,
+        first_answer: str, expected: str) -> None:
+    fake_openai.answers = [first_answer, TABLE2_CORRECTED]
+    plan = ManagerAgent(backend(fake_openai)).plan(RETURNED_TASK, twin, returned_state)
+    assert plan.first_round == expected and plan.first_round_steps == []
+    if expected == "unreadable":  # repaired in round 2; the first round stays as it was
+        assert plan.outcome == "planned" and plan.rounds == 2
+    else:
+        assert plan.outcome == "refused" and plan.rounds == 1
+
+
+def test_the_planner_records_its_plan_as_the_first_round(twin: TwinPlant,
+                                                         state: PlantState) -> None:
+    done = ManagerAgent("planner").plan("produce a steel sheet with a hole", twin, state)
+    assert done.first_round == "planned" and done.first_round_steps == done.steps != []
+    refused = ManagerAgent("planner").plan("polish a wooden board", twin, state)
+    assert refused.outcome == "refused" and refused.first_round == "refused"
+    assert refused.first_round_steps == []
+
+
+def test_the_mes_adapter_reports_model_usage(fake_openai: FakeOpenAI, twin: TwinPlant,
+                                             returned_state: PlantState,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    from flexprod.mes.agents import AgentUsage, LayerAgents, OrderAgents
+
+    planner = LayerAgents("planner")
+    planner.plan_task("produce a steel sheet with a hole", twin, returned_state)
+    assert planner.usage == AgentUsage()  # the planner asks no model
+    monkeypatch.setenv("OPENAI_BASE_URL", fake_openai.base_url)
+    fake_openai.answers = [TABLE2_COMPLETION, TABLE2_CORRECTED]
+    agents = LayerAgents("openai:fake-davinci")
+    assert isinstance(agents, OrderAgents)
+    before = agents.usage
+    agents.plan_task(RETURNED_TASK, twin, returned_state)
+    spent = agents.usage.since(before)
+    assert spent == AgentUsage(llm_calls=2, tokens_in=101 + 102, tokens_out=100)

@@ -91,6 +91,22 @@ def test_an_impossible_step_is_refused(twin: TwinPlant, state: PlantState) -> No
         OperatorAgent().plan(SkillStep(skill="M1", module="cnc_1"), twin, state)
 
 
+@pytest.mark.parametrize("backend", ["planner", "scripted"])
+@pytest.mark.parametrize(("module", "skill", "why"), [
+    ("cnc_9", "M1", "unknown module 'cnc_9'"),
+    ("cnc_1", "T1", "module cnc_1 has no skill 'T1'"),
+])
+def test_a_step_the_plant_has_no_skill_for_is_refused(twin: TwinPlant, state: PlantState,
+                                                      backend: str, module: str, skill: str,
+                                                      why: str) -> None:
+    from flexprod.agents.backends import ScriptedBackend
+
+    agent = OperatorAgent(ScriptedBackend(["[]"]) if backend == "scripted" else backend)
+    with pytest.raises(PlanRefused, match=why):
+        agent.plan(SkillStep(skill=skill, module=module), twin, state)
+    assert agent.backend.transcript == []  # refused before any model was asked
+
+
 def _status_body(state: PlantState, module_id: str) -> dict[str, object]:
     places = state.places[module_id]
     return {"module": module_id, "vars": state.vars[module_id], "places": places,

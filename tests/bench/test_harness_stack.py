@@ -17,8 +17,9 @@ from typer.testing import CliRunner
 from flexprod.bench.suite import case_stock, parse_suite
 from flexprod.cli import app
 from flexprod.model import initial_state, load_description
+from testkit import FakeOpenAI
 
-from .fake_openai import script_for, serve
+from .scripts import script_for
 
 pytest.importorskip("flexprod.stack", reason="the stack (flexprod.stack) is not there yet")
 
@@ -90,8 +91,8 @@ def test_openai_backend_against_a_fake_server(tmp_path: Path,
     answers, _ = script_for(hole.task, PLANT, start,
                             flawed_first=["S1", "T1", "M1", "T1", "I3", "T1", "S2"])
     answers.append("Refused: wood cannot be polished (the CNC polishes steel and aluminium).")
-    with serve(answers) as (base_url, fake):
-        monkeypatch.setenv("OPENAI_BASE_URL", base_url)
+    with FakeOpenAI(answers, when_out="Refused: the script ran out") as fake:
+        monkeypatch.setenv("OPENAI_BASE_URL", fake.base_url)
         monkeypatch.setenv("OPENAI_API_KEY", "test")
         res = runner.invoke(app, ["bench", "--suite", str(_suite(tmp_path, cases)), "--agent",
                                   "openai:fake-model", "--json", "--report",
@@ -157,3 +158,21 @@ def test_a_held_order_does_not_leak_into_the_next_run() -> None:
             again.reasons
     finally:
         ex.close()
+
+
+def test_the_first_plan_is_read_from_the_orders_plan() -> None:
+    from flexprod.bench.harness import FirstPlan
+    from flexprod.bench.stack_executor import StackExecutor
+
+    steps = [{"skill": "S1", "module": "storage_1", "params": {"workpiece": "wp-7"}},
+             {"skill": "T1", "module": "robotino_7", "params": {"from": "storage_1"}}]
+    detail = {"workpiece": "wp-1", "plan": {"outcome": "planned", "workpiece": "wp-1",
+                                            "first_round": "planned",
+                                            "first_round_steps": steps}}
+    # the first round's own workpiece, not the final plan's
+    assert StackExecutor._first_plan(detail, 2) == FirstPlan("planned", steps, "wp-7")
+    refused = {"plan": {"outcome": "refused", "first_round": "unreadable"}}
+    assert StackExecutor._first_plan(refused, 3) == FirstPlan("unreadable")
+    # the model was asked but the order has no plan (the backend failed): unreadable
+    assert StackExecutor._first_plan({"plan": None}, 1) == FirstPlan("unreadable")
+    assert StackExecutor._first_plan({"plan": None}, 0) is None

@@ -374,3 +374,18 @@ def test_judge_reads_the_simulators_own_event_log() -> None:
                                              product=WP))
     assert verdict.executable and not verdict.solved
     assert [r for r in verdict.reasons if r.startswith("R3")], verdict.reasons
+
+
+def test_the_product_is_read_from_the_event_log_not_the_mes() -> None:
+    """The MES naming another workpiece does not change what the plant saw produced."""
+    log = hole_log()
+    obs = observe(HOLE, log)
+    other = next(w for w in obs.initial if w != WP)
+    obs.product = other  # a wrong word from the MES
+    verdict = judge(HOLE, PLANT, obs)
+    assert verdict.product == WP
+    assert (verdict.executable, verdict.solved, verdict.minimal) == (True, True, True), \
+        verdict.reasons
+    # with no call on any workpiece, the MES's word is all there is
+    empty = Observation("done", obs.final_state, [], obs.initial, steps=0, product=other)
+    assert judge(HOLE, PLANT, empty).product == other

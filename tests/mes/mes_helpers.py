@@ -19,7 +19,7 @@ import httpx
 from flexprod.agents.operator_search import search_calls
 from flexprod.agents.planner import plan_task
 from flexprod.agents.types import OperatorPlan, ProcessPlan, SkillStep
-from flexprod.mes.agents import OrderAgents
+from flexprod.mes.agents import AgentUsage, OrderAgents
 from flexprod.mes.executor import Mes, MesConfig
 from flexprod.mes.store import OrderStore
 from flexprod.model import load_description
@@ -46,6 +46,7 @@ class ScriptedAgents:
     operator_calls: list[tuple[str, str]] = field(default_factory=list)
     operator_override: Callable[[SkillStep, TwinPlant, PlantState], OperatorPlan | None] | None \
         = None
+    usage: AgentUsage = field(default_factory=AgentUsage)  # no model behind these agents
 
     def plan_task(self, task: str, twin: TwinPlant, state: PlantState) -> ProcessPlan:
         self.manager_calls += 1

@@ -10,7 +10,7 @@ from typing import Any
 import httpx
 import pytest
 from fastapi.testclient import TestClient
-from mes_helpers import CONTROL, ScriptedAgents
+from mes_helpers import CONTROL, ScriptedAgents, harness, run
 
 from flexprod.mes.api import create_mes_app
 from flexprod.mes.executor import Mes
@@ -92,3 +92,37 @@ def test_skill_services_run_one_skill_each(api: tuple[TestClient, SimulatedPlant
     assert bad.status_code == 409 and "no skill" in bad.json()["error"]["message"]
     kinds = {o["kind"] for o in client.get("/orders").json()}
     assert kinds == {"skill"}
+
+
+def test_an_unreachable_plant_is_a_502_and_leaves_no_order(tmp_path: Path) -> None:
+    def down(request: httpx.Request) -> httpx.Response:
+        raise httpx.ConnectError("connection refused", request=request)
+
+    desc = load_description()
+    http = httpx.AsyncClient(transport=httpx.MockTransport(down), base_url=CONTROL)
+    mes = Mes(OrderStore(tmp_path / "mes.db"), twin_from_description(desc, CONTROL),
+              ScriptedAgents(), http=http)
+    with TestClient(create_mes_app(mes)) as client:
+        resp = client.post("/storage_1/skills/S1", json={"workpiece": "wp-alu-2"})
+        assert resp.status_code == 502, resp.text
+        assert resp.json()["error"]["type"] == "plant"
+        assert "live status" in resp.json()["error"]["message"]
+        assert client.get("/orders").json() == []
+    mes.store.close()
+
+
+def test_a_skill_call_interrupted_before_its_step_was_stored_fails_on_resume(
+        tmp_path: Path) -> None:
+    store = OrderStore(tmp_path / "mes.db")
+    oid = store.create_order("skill S1 on storage_1", kind="skill")  # the MES died here
+    store.close()
+    agents = ScriptedAgents()
+
+    async def main() -> None:
+        async with harness(tmp_path / "mes.db", agents=agents) as h:
+            detail = await h.mes.wait(oid, timeout_s=10)
+            assert detail["state"] == "failed" and "interrupted" in detail["reason"]
+            assert h.plant_calls() == []
+
+    run(main())
+    assert agents.manager_calls == 0  # never planned as if it were a task

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from mes_helpers import harness, run
 
+from flexprod.errors import MesError
 from flexprod.mes.executor import order_summary
+from flexprod.mes.store import OrderStore
 
 STEEL_HOLE = "produce a steel sheet with a hole"
 
@@ -161,3 +164,10 @@ def test_a_torn_status_snapshot_is_read_again(tmp_path: Path) -> None:
         assert state.places["robotino_7"]["tray"] is None
 
     run(main())
+
+
+def test_a_database_that_cannot_be_created_is_a_mes_error(tmp_path: Path) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    with pytest.raises(MesError, match="MES database .*open failed"):
+        OrderStore(blocker / "mes.db")

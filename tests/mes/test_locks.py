@@ -8,7 +8,7 @@ import random
 from mes_helpers import run
 
 from flexprod.agents.planner import plan_task
-from flexprod.mes.locks import ModuleLocks, Route, is_safe, route_of
+from flexprod.mes.locks import AdmissionGate, ModuleLocks, Route, is_safe, route_of
 from flexprod.model import initial_state, load_description
 from flexprod.twin.view import twin_from_description
 
@@ -72,5 +72,33 @@ def test_random_orders_on_the_lock_model_never_deadlock() -> None:
         orders = [walk(locks, k, rng.choice(routes), where) for k in range(40)]
         await asyncio.wait_for(asyncio.gather(*orders), timeout=30)
         assert locks.owners == {} and locks.positions == {}
+
+    run(main())
+
+
+def test_a_cancelled_exclusive_waiter_lets_shared_orders_in() -> None:
+    """Shared orders that queued behind an exclusive one go on when it gives up waiting."""
+
+    async def main() -> None:
+        gate = AdmissionGate()
+        entered: list[str] = []
+
+        async def shared(name: str) -> None:
+            async with gate.shared():
+                entered.append(name)
+
+        async def exclusive() -> None:
+            async with gate.exclusive():
+                entered.append("exclusive")
+
+        async with gate.shared():  # a running order keeps the exclusive one waiting
+            waiter = asyncio.create_task(exclusive())
+            await asyncio.sleep(0.01)
+            late = asyncio.create_task(shared("late"))  # queued behind the exclusive one
+            await asyncio.sleep(0.01)
+            assert entered == []
+            waiter.cancel()
+            await asyncio.wait_for(late, 1.0)
+        assert entered == ["late"]
 
     run(main())

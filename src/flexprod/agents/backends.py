@@ -39,6 +39,7 @@ __all__ = [
     "PlannerBackend",
     "ScriptedBackend",
     "TranscriptEntry",
+    "as_backend",
     "loopback_only",
     "make_backend",
 ]
@@ -301,3 +302,8 @@ def make_backend(spec: str | None = None, **options: Any) -> Backend:
         return LlamaCppBackend(arg, **options)
     raise BackendError(f"unknown agent backend {spec!r} (use planner, openai:MODEL or "
                        "llamacpp:PATH.gguf)")
+
+
+def as_backend(backend: Backend | str | None) -> Backend:
+    """A backend object as given, or made from a spec (what the agents' constructors take)."""
+    return make_backend(backend) if backend is None or isinstance(backend, str) else backend

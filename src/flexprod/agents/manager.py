@@ -10,9 +10,9 @@ most ``max_rounds`` rounds, and is then refused with the violations.
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, Literal
 
-from flexprod.agents.backends import Backend, PlannerBackend, make_backend
+from flexprod.agents.backends import Backend, PlannerBackend, as_backend
 from flexprod.agents.parsing import ParsedProcess, parse_process_answer
 from flexprod.agents.planner import PlanResult, plan_task, stock
 from flexprod.agents.prompts import MANAGER_SCHEMA, manager_prompt, repair_prompt
@@ -26,6 +26,8 @@ from flexprod.twin.view import TwinPlant
 __all__ = ["DEFAULT_ROUNDS", "ManagerAgent", "complete_steps", "plan"]
 
 DEFAULT_ROUNDS = 3
+
+FirstRound = Literal["planned", "refused", "unreadable"]
 
 
 def _mentions(plant: PlantDescription, text: str) -> list[str]:
@@ -104,8 +106,7 @@ class ManagerAgent:
     """Task → verified process plan, with any backend (see the module doc)."""
 
     def __init__(self, backend: Backend | str | None = None, *, max_rounds: int = DEFAULT_ROUNDS):
-        self.backend: Backend = backend if not isinstance(backend, (str, type(None))) \
-            else make_backend(backend)
+        self.backend: Backend = as_backend(backend)
         self.max_rounds = max(1, max_rounds)
 
     def plan(self, task: str, twin: TwinPlant, state: PlantState) -> ProcessPlan:
@@ -120,30 +121,38 @@ class ManagerAgent:
         prompt = manager_prompt(twin, task, state)
         current = prompt
         violations: list[str] = []
+        first: FirstRound | None = None  # the first answer as read (ProcessPlan.first_round)
+        first_steps: list[SkillStep] = []
         for round_no in range(1, self.max_rounds + 1):
             answer = self.backend.complete(current, schema=MANAGER_SCHEMA).text
             try:
                 parsed = parse_process_answer(answer)
             except ParseError as exc:
                 violations = [f"the answer could not be read: {exc}"]
+                first = first or "unreadable"
             else:
                 if parsed.refused:
                     return ProcessPlan(outcome="refused", task=task, rounds=round_no,
                                        reason=f"the agent refused: {parsed.reason}",
-                                       backend=self.backend.name)
+                                       backend=self.backend.name,
+                                       first_round=first or "refused",
+                                       first_round_steps=first_steps)
                 steps = complete_steps(plant, state, parsed, workpiece)
+                if first is None:
+                    first, first_steps = "planned", steps
                 violations = verify_process(twin, state, steps, request=reference.request,
                                             minimal=minimal, deep=True)
                 if not violations:
                     return ProcessPlan(outcome="planned", task=task, steps=steps,
                                        workpiece=str(steps[0].params.get("workpiece")),
                                        target_features=_final_features(plant, state, steps),
-                                       rounds=round_no, backend=self.backend.name)
+                                       rounds=round_no, backend=self.backend.name,
+                                       first_round=first, first_round_steps=first_steps)
             current = repair_prompt(prompt, answer, violations)
         return ProcessPlan(
             outcome="refused", task=task, rounds=self.max_rounds, violations=violations,
             reason=(f"no valid plan after {self.max_rounds} round(s): " + "; ".join(violations)),
-            backend=self.backend.name)
+            backend=self.backend.name, first_round=first, first_round_steps=first_steps)
 
     def _from_planner(self, task: str, twin: TwinPlant, state: PlantState,
                       result: PlanResult, start: float) -> ProcessPlan:
@@ -151,17 +160,19 @@ class ManagerAgent:
         assert isinstance(self.backend, PlannerBackend)
         if not result.planned:
             self.backend.record(task, f"Refused: {result.reason}", time.perf_counter() - start)
-            return ProcessPlan(outcome="refused", task=task, reason=result.reason, backend=name)
+            return ProcessPlan(outcome="refused", task=task, reason=result.reason, backend=name,
+                               first_round="refused")
         violations = verify_process(twin, state, result.steps, request=result.request)
         chain = " – ".join(f"({s.skill})" for s in result.steps)
         self.backend.record(task, "{" + chain + "}", time.perf_counter() - start)
         if violations:  # a planner bug: never let it through
             return ProcessPlan(outcome="refused", task=task, violations=violations,
                                reason="the planner's plan failed verification: "
-                               + "; ".join(violations), backend=name)
+                               + "; ".join(violations), backend=name,
+                               first_round="planned", first_round_steps=result.steps)
         return ProcessPlan(outcome="planned", task=task, steps=result.steps,
                            workpiece=result.workpiece, target_features=result.target_features,
-                           backend=name)
+                           backend=name, first_round="planned", first_round_steps=result.steps)
 
 
 def _final_features(plant: PlantDescription, state: PlantState,

@@ -14,8 +14,8 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from flexprod.agents.backends import Backend, PlannerBackend, make_backend
-from flexprod.agents.operator_search import search_calls
+from flexprod.agents.backends import Backend, PlannerBackend, as_backend
+from flexprod.agents.operator_search import search_calls, step_skill
 from flexprod.agents.parsing import parse_operator_answer
 from flexprod.agents.prompts import OPERATOR_SCHEMA, operator_prompt, repair_prompt
 from flexprod.agents.types import FunctionalityCall, OperatorPlan, SkillStep
@@ -63,8 +63,7 @@ class OperatorAgent:
     """Skill step → verified functionality calls, with any backend."""
 
     def __init__(self, backend: Backend | str | None = None, *, max_rounds: int = 3):
-        self.backend: Backend = backend if not isinstance(backend, (str, type(None))) \
-            else make_backend(backend)
+        self.backend: Backend = as_backend(backend)
         self.max_rounds = max(1, max_rounds)
 
     def plan(self, step: SkillStep, twin: TwinPlant, state: PlantState) -> OperatorPlan:
@@ -80,9 +79,7 @@ class OperatorAgent:
             return OperatorPlan(module=step.module, skill=step.skill, calls=calls,
                                 backend=self.backend.name)
         plant = twin.description
-        mod = plant.module(step.module)
-        if mod is None:
-            raise PlanRefused(f"unknown module {step.module!r}")
+        mod, _ = step_skill(plant, step)
         prompt = operator_prompt(twin, step, state)
         current = prompt
         violations: list[str] = []

@@ -23,12 +23,13 @@ from collections.abc import Callable
 from typing import Any
 
 from flexprod.agents.types import FunctionalityCall, SkillStep
-from flexprod.errors import AgentError, PlanRefused, PlantError
+from flexprod.errors import PlanRefused, PlantError
 from flexprod.model.description import (
     FunctionalitySpec,
     ModuleSpec,
     ParameterSpec,
     PlantDescription,
+    SkillSpec,
 )
 from flexprod.model.expressions import PlaceRef
 from flexprod.model.semantics import apply_call, handover_ready
@@ -36,9 +37,21 @@ from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant
 
 __all__ = ["call_description", "describe_goal", "effect_calls", "goal_test", "search_calls",
-           "workpiece_of"]
+           "step_skill", "workpiece_of"]
 
 _MAX_NODES = 20000
+
+
+def step_skill(plant: PlantDescription, step: SkillStep) -> tuple[ModuleSpec, SkillSpec]:
+    """The module and skill a step names; :class:`PlanRefused` if the plant has neither
+    (an agent's step is refused, not crashed on)."""
+    mod = plant.module(step.module)
+    if mod is None:
+        raise PlanRefused(f"unknown module {step.module!r}")
+    skill = mod.skill(step.skill)
+    if skill is None:
+        raise PlanRefused(f"module {mod.id} has no skill {step.skill!r}")
+    return mod, skill
 
 
 def workpiece_of(plant: PlantDescription, state: PlantState, step: SkillStep) -> str | None:
@@ -56,12 +69,7 @@ def workpiece_of(plant: PlantDescription, state: PlantState, step: SkillStep) ->
 def goal_test(plant: PlantDescription, state: PlantState,
               step: SkillStep) -> Callable[[PlantState], bool]:
     """A predicate on states: has the skill step been carried out? (see the module doc)"""
-    mod = plant.module(step.module)
-    if mod is None:
-        raise AgentError(f"unknown module {step.module!r}")
-    skill = mod.skill(step.skill)
-    if skill is None:
-        raise AgentError(f"module {step.module} has no skill {step.skill!r}")
+    mod, skill = step_skill(plant, step)
     wp_id = workpiece_of(plant, state, step)
     if wp_id is None:
         raise PlanRefused(f"{step.skill} on {step.module}: there is no workpiece to work on")
@@ -210,12 +218,7 @@ def search_calls(twin: TwinPlant, state: PlantState, step: SkillStep) -> list[Fu
     Raises :class:`PlanRefused` if no sequence of at most the search budget reaches it.
     """
     plant = twin.description
-    mod = plant.module(step.module)
-    if mod is None:
-        raise PlanRefused(f"unknown module {step.module!r}")
-    skill = mod.skill(step.skill)
-    if skill is None:
-        raise PlanRefused(f"module {step.module} has no skill {step.skill!r}")
+    mod, skill = step_skill(plant, step)
     goal = goal_test(plant, state, step)
     wp_id = workpiece_of(plant, state, step) or ""
     hints = [str(v) for k, v in step.params.items()

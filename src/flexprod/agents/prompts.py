@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from flexprod.agents.operator_search import search_calls
+from flexprod.agents.operator_search import search_calls, step_skill, workpiece_of
 from flexprod.agents.parsing import format_chain, format_operator_text
 from flexprod.agents.planner import plan_task
 from flexprod.agents.types import FunctionalityCall, SkillStep
@@ -243,7 +243,7 @@ def default_request(twin: TwinPlant, module_id: str, skill_id: str
         process = [m for m in plant.modules if any(s.kind == "process" for s in m.skills)]
         if store is None or not process:
             return made
-        wp_id = workpiece_at_from(state, plant, step)
+        wp_id = workpiece_of(plant, state, step)  # the one at "from"
         src = plant.module(str(step.params["from"]))
         assert src is not None
         state.places[src.id][src.working_place] = None
@@ -253,11 +253,6 @@ def default_request(twin: TwinPlant, module_id: str, skill_id: str
             params["to"] = process[len(process) // 2].id
         step = SkillStep(skill=skill.id, module=mod.id, params=params)
     return step, state
-
-
-def workpiece_at_from(state: PlantState, plant: PlantDescription, step: SkillStep) -> str | None:
-    src = plant.module(str(step.params.get("from")))
-    return state.places[src.id][src.working_place] if src else None
 
 
 def operator_intro(plant: PlantDescription, step: SkillStep) -> str:
@@ -288,12 +283,7 @@ def _operator_example_text(twin: TwinPlant, ex: OperatorExample) -> str:
 def operator_prompt(twin: TwinPlant, step: SkillStep, state: PlantState | None = None) -> str:
     """An operator agent's prompt for one skill step (paper Table 3, with live status)."""
     plant = twin.description
-    mod = plant.module(step.module)
-    if mod is None:
-        raise AgentError(f"unknown module {step.module!r}")
-    skill = mod.skill(step.skill)
-    if skill is None:
-        raise AgentError(f"module {mod.id} has no skill {step.skill!r}")
+    mod, skill = step_skill(plant, step)
     examples = operator_examples(twin, mod.id, skill.id)
     request = render.skill_request_text(plant, skill, step.params)
     status = render.status_text(twin, mod.id, state)

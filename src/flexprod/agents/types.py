@@ -25,7 +25,12 @@ class SkillStep(BaseModel):
 
 
 class ProcessPlan(BaseModel):
-    """The manager agent's answer to a task, after verification."""
+    """The manager agent's answer to a task, after verification.
+
+    ``first_round`` and ``first_round_steps`` keep the backend's first answer as the manager
+    read it, before any verifier feedback: the benchmark judges it to show what the repair
+    rounds changed. ``None`` (and no steps) when it was not recorded.
+    """
 
     model_config = ConfigDict(extra="forbid")
 
@@ -38,6 +43,8 @@ class ProcessPlan(BaseModel):
     violations: list[str] = Field(default_factory=list)
     rounds: int = 1
     backend: str = "planner"
+    first_round: Literal["planned", "refused", "unreadable"] | None = None
+    first_round_steps: list[SkillStep] = Field(default_factory=list)
 
 
 class FunctionalityCall(BaseModel):

@@ -100,10 +100,10 @@ def planner_optimum(case: Case, plant: PlantDescription) -> int | None:
     return minimal_steps(case.task, twin_from_description(plant, "http://127.0.0.1:0"), state)
 
 
-def _first_round(case: Case, plant: PlantDescription, stock: list[WorkpieceSpec],
-                 first: FirstPlan, optimum: int | None) -> RoundRates:
-    start = _initial(plant, stock)
-    initial = {k: WorkpieceState.from_dict(w.to_dict()) for k, w in start.workpieces.items()}
+def _first_round(case: Case, plant: PlantDescription, start: PlantState,
+                 initial: dict[str, WorkpieceState], first: FirstPlan,
+                 optimum: int | None) -> RoundRates:
+    """The rates of the first-round plan, simulated on paper from the run's start state."""
     if first.outcome == "unreadable":
         obs = Observation("failed", start, [], initial, reason="the answer could not be read")
     elif first.outcome != "planned":
@@ -149,7 +149,8 @@ def run_case(executor: Executor, case: Case, plant: PlantDescription, sample: in
                                                              ex.tokens_out)
     result.makespan_s = ex.makespan_s
     if ex.first_plan is not None:
-        result.first_round = _first_round(case, plant, stock, ex.first_plan, verdict.min_steps)
+        result.first_round = _first_round(case, plant, start, initial, ex.first_plan,
+                                          verdict.min_steps)
     return result
 
 

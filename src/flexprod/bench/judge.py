@@ -251,9 +251,11 @@ def _check_rule(rule: RuleSpec, history: list[_Step], moves: list[_Step], proces
 
 
 def find_product(case: Case, obs: Observation) -> str | None:
-    """The workpiece the order produced: the MES's word, else the one the calls worked on."""
-    if obs.product:
-        return obs.product
+    """The workpiece the order produced, from the event log: the one its calls worked on.
+
+    The MES's word decides only where the log does not: no call touched a workpiece, or
+    several did (then it must be one of them).
+    """
     touched: list[str] = []
     for ev in obs.events:
         wp = ev.get("workpiece")
@@ -261,6 +263,8 @@ def find_product(case: Case, obs: Observation) -> str | None:
             touched.append(str(wp))
     if len(touched) == 1:
         return touched[0]
+    if obs.product and (not touched or obs.product in touched):
+        return obs.product
     if case.setup is not None and len(case.setup.workpieces) == 1 and not touched:
         return case.setup.workpieces[0].id
     return touched[0] if touched else None

@@ -6,9 +6,10 @@ resets the plant over HTTP (``POST /admin/reset`` with the case's stock), submit
 the MES (``POST /orders``), waits for the order to finish, and reads the plant's truth
 (``GET /state``, ``GET /events``) and the MES's record (``GET /orders/{id}``).
 
-What the agents' backend was sent and answered (LLM calls, tokens, the manager's first-round
-answer before any repair) is read from the backend's transcript, which the stack's MES holds
-in this process.
+What the agents cost (LLM calls, tokens) is read from the stack's agents
+(:attr:`~flexprod.mes.agents.OrderAgents.usage`) before and after the order; the manager's
+first-round answer before any repair is in the order's plan
+(:attr:`~flexprod.agents.types.ProcessPlan.first_round_steps`).
 """
 
 from __future__ import annotations
@@ -17,15 +18,19 @@ import contextlib
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import httpx
 
 from flexprod.bench.harness import Execution, Executor, ExecutorFactory, FirstPlan
 from flexprod.bench.suite import Case
-from flexprod.errors import FlexprodError, MesError, ParseError
+from flexprod.errors import FlexprodError, MesError
+from flexprod.mes.agents import AgentUsage
 from flexprod.model.description import PlantDescription, WorkpieceSpec
 from flexprod.model.state import PlantState
+
+if TYPE_CHECKING:
+    from flexprod.stack import Stack
 
 __all__ = ["StackExecutor", "make_factory"]
 
@@ -57,7 +62,7 @@ class StackExecutor:
         self.stack = self._start()
         self.client = httpx.Client(timeout=httpx.Timeout(timeout_s, connect=10.0))
 
-    def _start(self) -> Any:
+    def _start(self) -> Stack:
         from flexprod.stack import Stack
 
         stack = Stack(plant=self._plant_path, time_scale="instant", agent=self.backend)
@@ -73,54 +78,32 @@ class StackExecutor:
         self.stack.stop()
         self.stack = self._start()
 
-    # --- the agents' transcript --------------------------------------------------------
+    # --- what the agents report --------------------------------------------------------
 
-    def _backend(self) -> Any:
-        """The agents' shared backend (``LayerAgents.backend_object``), or None."""
-        agents = getattr(self.stack.mes, "agents", None)
-        found = getattr(agents, "backend_object", None)
-        return found if hasattr(found, "transcript") else None
+    def _usage(self) -> AgentUsage:
+        """What the stack's agents have cost so far (LLM calls, tokens)."""
+        if self.stack.mes is None:  # pragma: no cover - the stack is started with its MES
+            raise MesError("the benchmark stack has no MES")
+        return self.stack.mes.agents.usage
 
-    def _transcript(self) -> list[Any]:
-        backend = self._backend()
-        return list(getattr(backend, "transcript", []) or [])
+    @staticmethod
+    def _first_plan(detail: dict[str, Any], llm_calls: int) -> FirstPlan | None:
+        """The manager's first answer of this run, as the manager recorded it in the plan.
 
-    def _is_planner(self) -> bool:
-        try:
-            from flexprod.agents.backends import PlannerBackend
-        except ImportError:  # pragma: no cover
-            return self.backend == "planner"
-        return isinstance(self._backend(), PlannerBackend)
-
-    def _first_plan(self, task: str, entries: list[Any], detail: dict[str, Any],
-                    start: PlantState) -> FirstPlan | None:
-        """The manager's first answer of this run, read as the manager reads it."""
+        An order whose model was asked but left no plan (the backend failed) had an
+        unreadable first answer.
+        """
         plan = detail.get("plan") or {}
-        if self._is_planner():
-            if plan.get("outcome") == "planned":
-                return FirstPlan("planned", list(plan.get("steps", [])), plan.get("workpiece"))
-            return FirstPlan("refused")
-        if not entries:
-            return None
-        from flexprod.agents.parsing import parse_process_answer
-
-        try:
-            parsed = parse_process_answer(str(entries[0].answered))
-        except ParseError:
-            return FirstPlan("unreadable")
-        if parsed.refused:
-            return FirstPlan("refused")
-        workpiece = plan.get("workpiece") or detail.get("workpiece")
-        if workpiece is None:
-            from flexprod.agents.planner import plan_task
-            from flexprod.twin.view import twin_from_description
-
-            ref = plan_task(task, twin_from_description(self.description, "http://x"), start)
-            workpiece = ref.workpiece
-        from flexprod.agents.manager import complete_steps
-
-        steps = complete_steps(self.description, start, parsed, workpiece)
-        return FirstPlan("planned", [s.model_dump(mode="json") for s in steps], workpiece)
+        first = plan.get("first_round")
+        if first is None:
+            return FirstPlan("unreadable") if llm_calls else None
+        if first != "planned":
+            return FirstPlan(str(first))
+        steps = list(plan.get("first_round_steps") or [])
+        named = (str(s["params"]["workpiece"]) for s in steps
+                 if (s.get("params") or {}).get("workpiece"))
+        workpiece = next(named, None) or plan.get("workpiece") or detail.get("workpiece")
+        return FirstPlan("planned", steps, workpiece)
 
     # --- one run -----------------------------------------------------------------------
 
@@ -141,12 +124,11 @@ class StackExecutor:
 
     def _execute(self, case: Case, stock: list[WorkpieceSpec]) -> Execution:
         control, mes = self.urls.control_url, self.urls.mes_url
-        before = len(self._transcript())
+        before = self._usage()
         with _http("reset the plant"):
             reset = self.client.post(f"{control}/admin/reset",
                                      json={"stock": [w.model_dump(mode="json") for w in stock]})
             reset.raise_for_status()
-        start = PlantState.from_dict(reset.json())
         t0 = time.perf_counter()
         with _http("submit the order"):
             sub = self.client.post(f"{mes}/orders", json={"task": case.task})
@@ -179,8 +161,7 @@ class StackExecutor:
             events_r = self.client.get(f"{control}/events")
             events_r.raise_for_status()
         dump = state_r.json()
-        entries = self._transcript()[before:]
-        llm = [] if self._is_planner() else entries
+        usage = self._usage().since(before)
         steps = detail.get("steps") or []
         plan = detail.get("plan") or {}
         return Execution(
@@ -191,10 +172,10 @@ class StackExecutor:
             product=detail.get("workpiece"),
             plan=[str(s["skill"]) for s in steps if s.get("state") == "done"],
             rounds=int(plan.get("rounds") or (1 if plan else 0)),
-            llm_calls=len(llm),
-            tokens_in=sum(int(getattr(e, "tokens_in", 0) or 0) for e in llm),
-            tokens_out=sum(int(getattr(e, "tokens_out", 0) or 0) for e in llm),
-            first_plan=self._first_plan(case.task, entries, detail, start),
+            llm_calls=usage.llm_calls,
+            tokens_in=usage.tokens_in,
+            tokens_out=usage.tokens_out,
+            first_plan=self._first_plan(detail, usage.llm_calls),
             latency_ms=latency_ms,
             makespan_s=dump.get("makespan_s"),
         )

@@ -3,18 +3,39 @@
 The MES asks two things: a verified process plan for a task (the manager agent) and verified
 functionality calls for one skill step (the operator agent of the step's module). Both work on
 the :class:`~flexprod.twin.view.TwinPlant` and a :class:`~flexprod.model.state.PlantState`
-rebuilt from the live status services; neither ever sees the simulator.
+rebuilt from the live status services; neither ever sees the simulator. What the model
+backend has cost so far (:class:`AgentUsage`) is part of the protocol, so that callers such as
+the benchmark need not know how a backend keeps its transcript.
 """
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
+from flexprod.agents.backends import Backend, PlannerBackend, make_backend
+from flexprod.agents.manager import ManagerAgent
+from flexprod.agents.operator import OperatorAgent
 from flexprod.agents.types import OperatorPlan, ProcessPlan, SkillStep
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant
 
-__all__ = ["LayerAgents", "OrderAgents", "make_agents"]
+__all__ = ["AgentUsage", "LayerAgents", "OrderAgents", "make_agents"]
+
+
+@dataclass(frozen=True)
+class AgentUsage:
+    """LLM calls and tokens spent so far (all zero for the built-in planner)."""
+
+    llm_calls: int = 0
+    tokens_in: int = 0
+    tokens_out: int = 0
+
+    def since(self, earlier: AgentUsage) -> AgentUsage:
+        """What was spent after ``earlier`` was read (the cost of one order)."""
+        return AgentUsage(self.llm_calls - earlier.llm_calls,
+                          self.tokens_in - earlier.tokens_in,
+                          self.tokens_out - earlier.tokens_out)
 
 
 @runtime_checkable
@@ -24,9 +45,13 @@ class OrderAgents(Protocol):
     ``plan_task`` returns a plan with ``outcome`` ``planned`` or ``refused``; ``plan_skill``
     returns the calls or raises :class:`~flexprod.errors.PlanRefused` (or another
     :class:`~flexprod.errors.AgentError`). Both plans are verified against the twin.
+    ``usage`` is what the agents' model has cost so far.
     """
 
     backend: str
+
+    @property
+    def usage(self) -> AgentUsage: ...
 
     def plan_task(self, task: str, twin: TwinPlant, state: PlantState) -> ProcessPlan: ...
 
@@ -40,30 +65,30 @@ class LayerAgents:
     """
 
     def __init__(self, spec: str | None = None) -> None:
-        from flexprod.agents.backends import make_backend
-        from flexprod.agents.manager import ManagerAgent
-
-        self._backend = make_backend(spec)
+        self._backend: Backend = make_backend(spec)
         self.backend = self._backend.name
         self._manager = ManagerAgent(self._backend)
-        self._operators: dict[str, Any] = {}
+        self._operators: dict[str, OperatorAgent] = {}
 
     @property
-    def backend_object(self) -> Any:
-        """The shared backend (its ``transcript`` records every prompt and answer)."""
-        return self._backend
+    def usage(self) -> AgentUsage:
+        """Summed over the shared backend's transcript; the planner makes no LLM calls."""
+        if isinstance(self._backend, PlannerBackend):
+            return AgentUsage()
+        entries = list(self._backend.transcript)  # appended to by the agent thread
+        return AgentUsage(len(entries), sum(e.tokens_in for e in entries),
+                          sum(e.tokens_out for e in entries))
 
     def plan_task(self, task: str, twin: TwinPlant, state: PlantState) -> ProcessPlan:
+        """The manager agent's verified plan (or refusal) for ``task``."""
         return self._manager.plan(task, twin, state)
 
     def plan_skill(self, step: SkillStep, twin: TwinPlant, state: PlantState) -> OperatorPlan:
-        from flexprod.agents.operator import OperatorAgent
-
+        """The verified calls of the operator agent of ``step.module``."""
         op = self._operators.get(step.module)
         if op is None:
             op = self._operators[step.module] = OperatorAgent(self._backend)
-        plan: OperatorPlan = op.plan(step, twin, state)
-        return plan
+        return op.plan(step, twin, state)
 
 
 def make_agents(spec: str | None = None) -> OrderAgents:

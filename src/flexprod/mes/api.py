@@ -14,7 +14,8 @@
 
 Errors become HTTP here, in one place, from the flexprod error tree:
 ``{"error": {"type", "message"}}`` with 404 (no such order), 409 (the MES cannot do it now:
-a finished order cannot be cancelled, an unknown skill), 422 (a malformed request), 500.
+a finished order cannot be cancelled, an unknown skill), 422 (a malformed request), 502 (the
+plant's services could not be read), 500.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
 
-from flexprod.errors import FlexprodError, MesError, OrderNotFoundError
+from flexprod.errors import ExecutionError, FlexprodError, MesError, OrderNotFoundError
 from flexprod.mes.executor import Mes, order_summary
 from flexprod.mes.store import ORDER_STATES
 
@@ -37,6 +38,7 @@ __all__ = ["ERROR_STATUS", "OrderRequest", "create_mes_app"]
 #: error class -> (HTTP status, error type); the first matching class wins
 ERROR_STATUS: list[tuple[type[FlexprodError], int, str]] = [
     (OrderNotFoundError, 404, "not_found"),
+    (ExecutionError, 502, "plant"),
     (MesError, 409, "conflict"),
     (FlexprodError, 500, "internal"),
 ]

@@ -32,6 +32,7 @@ from typing import Any
 
 import httpx
 
+from flexprod.agents.operator_search import workpiece_of
 from flexprod.agents.types import OperatorPlan, ProcessPlan, SkillStep
 from flexprod.errors import (
     AgentError,
@@ -93,8 +94,6 @@ class _Held(Exception):
 
 def order_summary(detail: dict[str, Any]) -> dict[str, Any]:
     """The machine-readable result of an order (what ``flexprod demo --json`` prints)."""
-    state = detail["state"]
-    outcome = state if state in ("done", "refused", "failed", "held") else state
     plan = detail.get("plan") or {}
     steps = [{"skill": s["skill"], "module": s["module"], "params": s.get("params") or {}}
              for s in plan.get("steps", [])]
@@ -117,7 +116,7 @@ def order_summary(detail: dict[str, Any]) -> dict[str, Any]:
                      "shape": product.get("shape"), "features": product.get("features", []),
                      "checks": product.get("checks", []),
                      "location": product.get("location", loc)}
-    return {"order": detail["id"], "outcome": outcome, "reason": detail.get("reason"),
+    return {"order": detail["id"], "outcome": detail["state"], "reason": detail.get("reason"),
             "plan": steps, "workpiece": workpiece, "makespan_s": makespan, "calls": len(sent)}
 
 
@@ -233,14 +232,15 @@ class Mes:
         if mod.skill(skill) is None:
             raise MesError(f"module {module} has no skill {skill!r} "
                            f"(skills: {', '.join(s.id for s in mod.skills)})")
-        step = {"skill": skill, "module": module, "params": params,
-                "explanation": f"skill service call {skill} on {module}"}
+        step = SkillStep(skill=skill, module=module, params=params,
+                         explanation=f"skill service call {skill} on {module}")
+        state = await self.plant.live_state()  # before the order exists: it may fail
+        wp = workpiece_of(self.twin.description, state, step)
         order_id = self.store.create_order(f"skill {skill} on {module}", kind="skill")
-        plan = {"outcome": "planned", "task": f"skill {skill} on {module}", "steps": [step],
+        row = step.model_dump(mode="json")
+        plan = {"outcome": "planned", "task": f"skill {skill} on {module}", "steps": [row],
                 "backend": "skill service"}
-        state = await self.plant.live_state()
-        wp = _workpiece_of(self.twin, state, step)
-        self.store.set_plan(order_id, plan, [step], wp)
+        self.store.set_plan(order_id, plan, [row], wp)
         self._spawn(order_id)
         return await self.wait(order_id)
 
@@ -275,6 +275,10 @@ class Mes:
             if order["state"] == "received":
                 if order["cancel_requested"]:
                     self._finish(order_id, "cancelled", "cancelled before it was planned")
+                    return
+                if order["kind"] == "skill":  # its plan is written at once; the MES died
+                    self._finish(order_id, "failed", "the skill service call was interrupted "
+                                 "before its step was stored")
                     return
                 if not await self._plan(order_id):
                     return
@@ -576,15 +580,3 @@ def _error_message(body: Any) -> str:
         if isinstance(err, dict):
             return str(err.get("message", ""))
     return ""
-
-
-def _workpiece_of(twin: TwinPlant, state: PlantState, step: dict[str, Any]) -> str | None:
-    """The workpiece a lone skill works on: its param, or what sits where it starts."""
-    params = step.get("params") or {}
-    if params.get("workpiece"):
-        return str(params["workpiece"])
-    src = params.get("from") or step["module"]
-    mod = twin.description.module(str(src))
-    if mod is None:
-        return None
-    return state.places.get(mod.id, {}).get(mod.working_place)

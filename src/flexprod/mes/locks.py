@@ -275,6 +275,7 @@ class AdmissionGate:
                 await cond.wait_for(lambda: not self._exclusive and self._shared == 0)
             finally:
                 self._waiting_exclusive -= 1
+                cond.notify_all()  # if it gave up (cancelled), shared waiters may go on
             self._exclusive = True
         try:
             yield

@@ -6,8 +6,8 @@ nothing that was committed), foreign keys on, and schema migrations counted in
 knows lives only in memory: the executor writes a call as ``sent`` *before* it goes out and
 its result right after, so a restarted MES can tell exactly what happened (write-ahead).
 
-Every ``sqlite3`` error is translated into :class:`~flexprod.errors.MesError` here, at the
-adapter, and nowhere else.
+Every ``sqlite3`` error (and an ``OSError`` of the database's file) is translated into
+:class:`~flexprod.errors.MesError` here, at the adapter, and nowhere else.
 """
 
 from __future__ import annotations
@@ -201,7 +201,7 @@ class OrderStore:
     def _translate(self, what: str) -> Iterator[None]:
         try:
             yield
-        except sqlite3.Error as exc:
+        except (sqlite3.Error, OSError) as exc:  # OSError: the file's folder (open)
             raise MesError(f"MES database {self.path}: {what} failed: {exc}") from exc
 
     @contextlib.contextmanager
@@ -401,17 +401,21 @@ class OrderStore:
                              "step_idx = ?", (order_id, step_idx)).fetchone()
             nxt = int(row[0]) + 1
             for offset, call in enumerate(calls):
-                idx = nxt + offset
-                cur = db.execute(
-                    "INSERT INTO calls (order_id, step_idx, idx, round, attempt, module, "
-                    "functionality, url, params_json, description, idempotency_key, state, "
-                    "planned_at) VALUES (?, ?, ?, ?, 1, ?, ?, ?, ?, ?, ?, 'planned', ?)",
-                    (order_id, step_idx, idx, round_, call["module"], call["functionality"],
-                     call["url"], _dumps(call.get("params") or {}),
-                     call.get("description", ""),
-                     self.idempotency_key(order_id, step_idx, idx, 1), now))
-                ids.append(int(cur.lastrowid or 0))
+                ids.append(self._insert_call(db, order_id, step_idx, nxt + offset, round_, 1,
+                                             call, now))
         return ids
+
+    def _insert_call(self, db: sqlite3.Connection, order_id: int, step_idx: int, idx: int,
+                     round_: int, attempt: int, call: dict[str, Any], now: float) -> int:
+        """One call row in state ``planned``, with its idempotency key (inside a _tx)."""
+        cur = db.execute(
+            "INSERT INTO calls (order_id, step_idx, idx, round, attempt, module, functionality, "
+            "url, params_json, description, idempotency_key, state, planned_at) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'planned', ?)",
+            (order_id, step_idx, idx, round_, attempt, call["module"], call["functionality"],
+             call["url"], _dumps(call.get("params") or {}), call.get("description", ""),
+             self.idempotency_key(order_id, step_idx, idx, attempt), now))
+        return int(cur.lastrowid or 0)
 
     def call(self, call_id: int) -> dict[str, Any]:
         found = _row(next(iter(self._query("SELECT * FROM calls WHERE id = ?", (call_id,))),
@@ -451,18 +455,9 @@ class OrderStore:
     def new_attempt(self, call_id: int) -> int:
         """A retry of a failed call: the same call with the next attempt (and a new key)."""
         old = self.call(call_id)
-        attempt = int(old["attempt"]) + 1
         with self._tx("store a retry") as db:
-            cur = db.execute(
-                "INSERT INTO calls (order_id, step_idx, idx, round, attempt, module, "
-                "functionality, url, params_json, description, idempotency_key, state, "
-                "planned_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'planned', ?)",
-                (old["order_id"], old["step_idx"], old["idx"], old["round"], attempt,
-                 old["module"], old["functionality"], old["url"], _dumps(old["params"]),
-                 old["description"],
-                 self.idempotency_key(old["order_id"], old["step_idx"], old["idx"], attempt),
-                 time.time()))
-            return int(cur.lastrowid or 0)
+            return self._insert_call(db, old["order_id"], old["step_idx"], old["idx"],
+                                     old["round"], int(old["attempt"]) + 1, old, time.time())
 
     def supersede(self, order_id: int, step_idx: int) -> int:
         """Planned calls of a step that a re-plan replaces; returns how many."""
