@@ -77,3 +77,20 @@ def test_a_requested_workpiece_is_the_one_used(tmp_path: Path) -> None:
             assert detail["state"] == "refused" and "wp-nope" in detail["reason"]
 
     run(main())
+
+
+def test_a_shipped_product_is_reported_with_what_it_had_when_it_left(tmp_path: Path) -> None:
+    async def main() -> None:
+        async with harness(tmp_path / "mes.db", agents=make_agents("planner")) as h:
+            order = await h.mes.submit("produce an aluminium sheet with a hole and ship it")
+            summary = order_summary(await h.mes.wait(order["id"], timeout_s=30))
+            assert summary["outcome"] == "done", summary["reason"]
+            assert summary["plan"][-1]["skill"] == "T2"
+            wp = summary["workpiece"]
+            # no status service shows a product outside the area: the MES remembers it
+            assert wp["location"] == {"module": None, "place": "outside"}
+            assert wp["material"] == "aluminium"
+            assert wp["features"] == ["drilled"]
+            assert "quality_tested" in wp["checks"]
+
+    run(main())

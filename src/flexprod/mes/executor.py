@@ -394,6 +394,20 @@ class Mes:
                             reason=reason)
         self._finish(order_id, state, reason)
 
+    def _remember_product(self, order_id: int, state: PlantState) -> None:
+        """Store the order's workpiece as the live state shows it.
+
+        Done at every step's planning too, so that a product that has left the production
+        area (where no status service shows it) is still known by its last seen features.
+        """
+        wp = self.store.order(order_id)["workpiece"]
+        ref = state.location(wp) if wp is not None else None
+        if wp is None or ref is None or wp not in state.workpieces:
+            return
+        product = state.workpieces[wp].to_dict()
+        product["location"] = {"module": ref.module, "place": ref.place}
+        self.store.set_product(order_id, product)
+
     async def _snapshot(self, order_id: int) -> str | None:
         """Read the order's workpiece from the live plant; store it; return its place."""
         wp = self.store.order(order_id)["workpiece"]
@@ -413,9 +427,7 @@ class Mes:
             module, place = ref.module, ref.place
         self.store.record_location(wp, module, place, order_id=order_id)
         if data is not None:
-            product = data.to_dict()
-            product["location"] = {"module": module, "place": place}
-            self.store.set_product(order_id, product)
+            self._remember_product(order_id, state)
         elif module is None:
             old = self.store.order(order_id).get("product") or {"id": wp}
             old["location"] = {"module": None, "place": place}
@@ -455,6 +467,7 @@ class Mes:
     async def _operator_plan(self, order_id: int, idx: int, step: SkillStep,
                              round_: int) -> None:
         state = await self.plant.live_state()
+        self._remember_product(order_id, state)
         try:
             plan: OperatorPlan = await self._agent(self.agents.plan_skill, step, self.twin,
                                                    state)
