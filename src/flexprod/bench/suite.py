@@ -33,7 +33,12 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from flexprod.errors import SuiteError
-from flexprod.model.description import Location, PlantDescription, WorkpieceSpec
+from flexprod.model.description import (
+    Location,
+    PlantDescription,
+    WorkpieceBase,
+    WorkpieceSpec,
+)
 from flexprod.model.state import OUTSIDE
 
 __all__ = [
@@ -54,15 +59,9 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-class SetupWorkpiece(_Strict):
+class SetupWorkpiece(WorkpieceBase):
     """A workpiece put into the plant before the run (a returned product, a special stock)."""
 
-    id: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
-    material: str
-    shape: str = "sheet"
-    features: list[str] = []
-    checks: list[str] = []
-    returned: bool = False
     #: a module id (the first free place of it that is not its working place) or ``module/place``
     location: str
 

@@ -44,6 +44,7 @@ __all__ = [
     "SkillSpec",
     "StateVarSpec",
     "TermSpec",
+    "WorkpieceBase",
     "WorkpieceSpec",
     "check_references",
     "load_description",
@@ -237,13 +238,18 @@ class Location(_Strict):
     place: str
 
 
-class WorkpieceSpec(_Strict):
+class WorkpieceBase(_Strict):
+    """What a workpiece is, wherever it is said to be (the stock here, a benchmark's setup)."""
+
     id: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
     material: str
     shape: str = "sheet"
     features: list[str] = []
     checks: list[str] = []
     returned: bool = False
+
+
+class WorkpieceSpec(WorkpieceBase):
     location: Location
 
 
@@ -310,13 +316,16 @@ def parse_description(data: Any, *, file: str = "<memory>") -> PlantDescription:
     try:
         plant = PlantDescription.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
+        # a misspelt key also makes the right one "missing": name the unknown key first
+        errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
+        err = errors[0]
         loc = tuple(x for x in err["loc"] if not (isinstance(x, str) and "[" in x))
         msg = err["msg"]
         if err["type"] == "extra_forbidden":
             msg = f"unknown key {loc[-1]!r}"
             loc = loc[:-1]
-        more = f" (and {len(exc.errors()) - 1} more problems)" if len(exc.errors()) > 1 else ""
+        n = len(errors) - 1
+        more = f" (and {n} more problem{'s' if n > 1 else ''})" if n else ""
         raise DescriptionError(msg + more, file=file, path=_loc_to_path(loc, data)) from None
     check_references(plant, file=file)
     return plant
