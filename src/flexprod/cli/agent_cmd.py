@@ -13,7 +13,7 @@ from typing import Annotated, Any
 
 import typer
 
-from flexprod.cli.common import EXIT_REFUSED, console, fail, print_json
+from flexprod.cli.common import EXIT_REFUSED, console, fail, print_json, require_task, short
 from flexprod.errors import FlexprodError
 
 __all__ = ["prompt_app", "register"]
@@ -96,10 +96,14 @@ def prompt_operator(
             params.update(example[0].params)
             if aas is None:
                 state = example[1]
+        known = [p.name for p in mod.skill(skill_id).parameters]
         for item in param or []:
             key, sep, value = item.partition("=")
             if not sep:
                 fail(f"--param needs NAME=VALUE, got {item!r}")
+            if key.strip() not in known:
+                fail(f"skill {skill_id} of {module} has no parameter {key.strip()!r} "
+                     f"(parameters: {', '.join(known) or 'none'})")
             params[key.strip()] = value.strip()
         typer.echo(operator_prompt(twin, SkillStep(skill=skill_id, module=module,
                                                    params=params), state))
@@ -118,10 +122,12 @@ def plan_command(
     control_url: ControlOpt = "http://127.0.0.1:5010",
 ) -> None:
     """Plan a task: the verified process plan (exit 0), or the refusal (exit 2)."""
+    from rich.markup import escape
     from rich.table import Table
 
     from flexprod.agents.manager import plan
 
+    require_task(task)
     try:
         twin, state = _load(plant, aas, control_url)
         result = plan(task, twin, state, agent or os.environ.get("FLEXPROD_AGENT"),
@@ -135,7 +141,7 @@ def plan_command(
                     "reason": result.reason, "rounds": result.rounds,
                     "backend": result.backend})
     elif result.outcome == "planned":
-        table = Table(title=f"{task}  [dim](workpiece {result.workpiece}, "
+        table = Table(title=f"{escape(short(task))}  [dim](workpiece {result.workpiece}, "
                       f"{len(result.steps)} steps, {result.backend}, "
                       f"{result.rounds} round(s))[/]")
         table.add_column("#", justify="right")
@@ -146,7 +152,7 @@ def plan_command(
             table.add_row(str(i), s.skill, s.module, s.explanation)
         console.print(table)
     else:
-        console.print(f"[bold yellow]refused:[/] {result.reason}", highlight=False)
+        console.print(f"[bold yellow]refused:[/] {escape(result.reason or '')}", highlight=False)
     if result.outcome != "planned":
         raise typer.Exit(EXIT_REFUSED)
 

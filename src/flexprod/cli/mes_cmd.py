@@ -14,6 +14,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.table import Table
+from rich.text import Text
 
 from flexprod.cli.common import (
     EXIT_ERROR,
@@ -23,7 +24,10 @@ from flexprod.cli.common import (
     console,
     err_console,
     fail,
+    listen,
     print_json,
+    require_task,
+    serve_app,
 )
 from flexprod.errors import FlexprodError
 
@@ -51,7 +55,8 @@ def _plan_table(detail: dict[str, Any]) -> Table:
     table.add_column("explanation")
     for s in detail["steps"]:
         params = ", ".join(f"{k}={v}" for k, v in (s.get("params") or {}).items())
-        table.add_row(str(s["idx"] + 1), s["skill"], s["module"], params, s["explanation"])
+        table.add_row(*(Text(str(cell)) for cell in (s["idx"] + 1, s["skill"], s["module"],
+                                                      params, s["explanation"])))
     return table
 
 
@@ -68,8 +73,19 @@ def _workpiece_table(summary: dict[str, Any]) -> Table:
                        ("features", ", ".join(wp.get("features") or []) or "none"),
                        ("checks", ", ".join(wp.get("checks") or []) or "none"),
                        ("location", where)):
-        table.add_row(key, str(value))
+        table.add_row(key, "unknown" if value is None else str(value))
     return table
+
+
+def _answer_text(resp: Any) -> str:
+    """The reason in an error answer: the MES's ``error.message``, else status and body."""
+    try:
+        message = resp.json()["error"]["message"]
+    except (ValueError, KeyError, TypeError):
+        body = " ".join(resp.text.split())[:200]
+        return (f"HTTP {resp.status_code} {body} (is this the URL of a flexprod MES, "
+                f"as `flexprod serve` prints it?)")
+    return str(message)
 
 
 def follow_order(mes_url: str, task: str, workpiece: str | None, *, quiet: bool,
@@ -87,7 +103,8 @@ def follow_order(mes_url: str, task: str, workpiece: str | None, *, quiet: bool,
         with httpx.Client(base_url=mes_url, timeout=30.0) as client:
             resp = client.post("/orders", json={"task": task, "workpiece": workpiece})
             if resp.status_code != 201:
-                raise MesError(f"the MES refused the order: {resp.text}")
+                raise MesError(f"the MES at {mes_url} did not take the order: "
+                               f"{_answer_text(resp)}")
             order_id = resp.json()["id"]
             show(f"Order {order_id}: {task}", "bold")
             since, shown_plan = 0, False
@@ -130,8 +147,9 @@ def follow_order(mes_url: str, task: str, workpiece: str | None, *, quiet: bool,
         style = "bold green" if summary["outcome"] == "done" else "bold red"
         console.print(f"Outcome: {summary['outcome']}"
                       + (f" — {summary['reason']}" if summary.get("reason") else "")
-                      + f"  ({summary['calls']} functionality calls, simulated makespan "
-                        f"{summary['makespan_s']:g} s)", style=style, highlight=False)
+                      + (f"  ({summary['calls']} functionality calls, simulated makespan "
+                         f"{summary['makespan_s']:g} s)" if summary.get("calls") else ""),
+                      style=style, highlight=False, markup=False)
     return summary
 
 
@@ -173,6 +191,7 @@ def register(app: typer.Typer) -> None:
         """Start plant, AAS server and MES on loopback and carry out one task end to end."""
         from flexprod.stack import Stack
 
+        require_task(task)
         try:
             stack = Stack(plant=plant, time_scale=time_scale, agent=agent)
             urls = stack.start()
@@ -208,6 +227,7 @@ def register(app: typer.Typer) -> None:
         json_out: JsonOpt = False,
     ) -> None:
         """Send a task to a running system and follow it to the end."""
+        require_task(task)
         try:
             summary = follow_order(mes, task, workpiece, quiet=json_out)
         except FlexprodError as exc:
@@ -238,15 +258,14 @@ def register(app: typer.Typer) -> None:
 
         try:
             if aas is not None:
-                import uvicorn
-
                 from flexprod.mes.api import create_mes_app
                 from flexprod.mes.executor import MesConfig
 
                 mes = build_mes(read_twin(aas), db, agent=agent,
                                 config=MesConfig(call_timeout_s=call_timeout))
+                sock = listen(host, mes_port, "MES")
                 console.print(f"MES on http://{host}:{mes_port} (twin {aas}, database {db})")
-                uvicorn.run(create_mes_app(mes), host=host, port=mes_port, log_level="warning")
+                serve_app(create_mes_app(mes), sock)
                 return
             stack = Stack(plant=plant, time_scale=time_scale, agent=agent, db=db, host=host,
                           control_port=control_port, aas_port=aas_port, mes_port=mes_port)

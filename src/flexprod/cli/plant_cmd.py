@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from flexprod.cli.common import EXIT_ERROR, console, fail
+from flexprod.cli.common import EXIT_ERROR, console, fail, listen, serve_app
 from flexprod.errors import FlexprodError
 from flexprod.model.description import PlantDescription, load_description
 
@@ -64,8 +64,6 @@ def serve(
         "process); the others are reached through --peer")] = False,
 ) -> None:
     """Run the control services of a simulated plant with uvicorn."""
-    import uvicorn
-
     from flexprod.plant.clock import TimeScale
     from flexprod.plant.distributed import HttpPeers, parse_peers
     from flexprod.plant.service import create_control_app
@@ -93,9 +91,10 @@ def serve(
     served = ", ".join(module) if module else f"all {len(desc.modules)} modules"
     mode = (f"distributed, peers: {', '.join(f'{k}={v}' for k, v in peers.items()) or 'none'}"
             if peers or distributed else "whole plant simulated here")
+    sock = listen(host, port, "plant control services")
     console.print(f"serving {desc.name} ({served}; {mode}; time scale {scale}) on "
                   f"http://{host}:{port}", highlight=False)
-    uvicorn.run(app, host=host, port=port, log_level="warning")
+    serve_app(app, sock)
 
 
 def register(app: typer.Typer) -> None:

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from flexprod.cli.common import fail, print_json
+from flexprod.cli.common import console, fail, listen, print_json, serve_app
 from flexprod.errors import FlexprodError
 
 if TYPE_CHECKING:
@@ -41,8 +41,6 @@ def serve(
     prefix: Annotated[str, typer.Option(help="path prefix of the API (default: none)")] = "",
 ) -> None:
     """Serve the plant's twin over the AAS HTTP/REST API v3.0."""
-    import uvicorn
-
     from flexprod.twin.server import TwinStore, create_aas_app
 
     try:
@@ -50,7 +48,11 @@ def serve(
     except FlexprodError as exc:
         fail(exc)
     app = create_aas_app(TwinStore(env), prefix=prefix)
-    uvicorn.run(app, host=host, port=port, log_level="warning")
+    sock = listen(host, port, "AAS server")
+    console.print(f"serving the AAS of {len(env.shells)} shells, {len(env.submodels)} submodels "
+                  f"on http://{host}:{port}{prefix} (control services: {control_url})",
+                  highlight=False)
+    serve_app(app, sock)
 
 
 @twin_app.command("export")
@@ -65,6 +67,8 @@ def export(
 
     if fmt not in ("json", "aasx", "xml"):
         fail(f"unknown format {fmt!r} (json, aasx, xml)")
+    if not out.parent.is_dir():
+        fail(f"cannot write {out}: the folder {out.parent} does not exist")
     try:
         env = _environment(plant, control_url)
         export_twin(env, out, fmt)  # type: ignore[arg-type]
