@@ -150,8 +150,9 @@ def test_connection_errors_become_backend_errors() -> None:
         port = s.getsockname()[1]
     b = make_backend("openai:x", base_url=f"http://127.0.0.1:{port}/v1", retries=0,
                      timeout_s=2)
-    with pytest.raises(BackendError, match="cannot reach"):
+    with pytest.raises(BackendError, match="cannot reach") as exc:
         b.complete("hello")
+    assert f"http://127.0.0.1:{port}/v1/chat/completions" in str(exc.value)
     assert b.transcript[-1].error is not None
 
 

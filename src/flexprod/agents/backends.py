@@ -151,7 +151,9 @@ def _translate_openai(model: str) -> Iterator[None]:
     except openai.APITimeoutError as exc:
         raise BackendError(f"openai:{model}: the request timed out") from exc
     except openai.APIConnectionError as exc:
-        raise BackendError(f"openai:{model}: cannot reach the server ({exc})") from exc
+        url = getattr(getattr(exc, "request", None), "url", None)
+        at = f" at {url}" if url is not None else ""
+        raise BackendError(f"openai:{model}: cannot reach the server{at} ({exc})") from exc
     except openai.AuthenticationError as exc:
         raise BackendError(f"openai:{model}: authentication failed ({exc.status_code})") from exc
     except openai.APIStatusError as exc:

@@ -38,6 +38,7 @@ from flexprod.model.description import (
     PlantDescription,
     WorkpieceBase,
     WorkpieceSpec,
+    yaml_problem,
 )
 from flexprod.model.state import OUTSIDE
 
@@ -152,7 +153,8 @@ def parse_suite(data: Any, *, file: str = "<memory>") -> list[Case]:
         try:
             case = Case.model_validate(item)
         except ValidationError as exc:
-            err = exc.errors()[0]
+            # a misspelt key also makes the right one "missing": name the unknown key first
+            err = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")[0]
             loc = [str(x) for x in err["loc"]]
             msg = str(err["msg"]).removeprefix("Value error, ")
             if err["type"] == "extra_forbidden":
@@ -179,7 +181,7 @@ def load_suite(path: str | Path | None = None,
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise SuiteError(f"{p}: not valid YAML: {exc}") from exc
+        raise SuiteError(f"{p}: not valid YAML: {yaml_problem(exc)}") from exc
     cases = parse_suite(data, file=str(p))
     if plant is not None:
         check_suite(cases, plant, file=str(p))

@@ -488,9 +488,11 @@ class Mes:
                           "description": call.description})
         self.store.add_calls(order_id, idx, round_, calls)
         self.store.set_step(order_id, idx, "running", rounds=round_)
+        names = ", ".join(c["functionality"] for c in calls) or "nothing to do"
+        plural = "" if len(calls) == 1 else "s"
         self._emit(order_id, f"operator:{step.module}", "plan",
                    f"Operator agent of {step.module} planned {step.skill} as {len(calls)} "
-                   f"calls: {', '.join(c['functionality'] for c in calls) or 'nothing to do'}.",
+                   f"call{plural}: {names}.",
                    {"round": round_, "backend": plan.backend})
 
     async def _run_round(self, order_id: int, idx: int, round_: int) -> str | None:

@@ -50,6 +50,7 @@ __all__ = [
     "load_description",
     "parse_description",
     "reference_plant_path",
+    "yaml_problem",
 ]
 
 SkillKind = Literal["retrieve", "store", "transport", "ship", "check", "process"]
@@ -331,6 +332,14 @@ def parse_description(data: Any, *, file: str = "<memory>") -> PlantDescription:
     return plant
 
 
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """PyYAML's complaint with its line and column (it would name "<unicode string>")."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc)
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    return f"{where}{problem}"
+
+
 def load_description(path: str | Path | None = None) -> PlantDescription:
     """Load and validate a plant description file (default: the reference plant)."""
     p = Path(path) if path is not None else reference_plant_path()
@@ -341,7 +350,7 @@ def load_description(path: str | Path | None = None) -> PlantDescription:
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise DescriptionError(f"not valid YAML: {exc}", file=str(p)) from exc
+        raise DescriptionError(f"not valid YAML: {yaml_problem(exc)}", file=str(p)) from exc
     return parse_description(data, file=str(p))
 
 
