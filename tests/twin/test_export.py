@@ -72,3 +72,19 @@ def test_aas_test_engines_accept_the_exported_file(tmp_path: Path, env: TwinEnvi
     run = subprocess.run([ate, "check_file", str(out), "--format", fmt],
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout[-3000:]
+
+
+@pytest.mark.parametrize("fmt", ["json", "xml", "aasx"])
+@pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning")
+def test_a_failed_export_leaves_nothing_behind(tmp_path: Path, env: TwinEnvironment,
+                                                fmt: Any) -> None:
+    from flexprod.errors import TwinError
+
+    with pytest.raises(TwinError, match="cannot write"):
+        export_twin(env, tmp_path / "no" / "such" / f"plant.{fmt}", fmt)
+    target = tmp_path / f"plant.{fmt}"
+    target.write_text("the previous export")
+    (tmp_path / f".plant.{fmt}.part").mkdir()  # the temporary name is taken: the write fails
+    with pytest.raises(TwinError):
+        export_twin(env, target, fmt)
+    assert target.read_text() == "the previous export"

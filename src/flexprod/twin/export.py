@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
 from pathlib import Path
 from typing import Literal
 
@@ -19,29 +22,45 @@ ExportFormat = Literal["json", "xml", "aasx"]
 
 
 def export_twin(env: TwinEnvironment, path: str | Path, fmt: ExportFormat) -> Path:
-    """Write all shells, submodels and concept descriptions of ``env`` to ``path``."""
+    """Write all shells, submodels and concept descriptions of ``env`` to ``path``.
+
+    The file is serialised in memory first and then put in place in one step, so a failed
+    export (a bad folder, a full disk) leaves no half-written file and no dangling writer.
+    """
     out = Path(path)
-    store = env.object_store()
+    data = _serialise(env, fmt)
+    tmp = out.with_name(f".{out.name}.part")
     try:
-        if fmt == "json":
-            with out.open("w", encoding="utf-8") as f:
-                write_aas_json_file(f, store)
-        elif fmt == "xml":
-            with out.open("wb") as f:
-                write_aas_xml_file(f, store)
-        elif fmt == "aasx":
-            files = aasx.DictSupplementaryFileContainer()
-            with aasx.AASXWriter(out) as writer:
-                # one aas-spec part holding every object (write_aas would drop the concept
-                # descriptions, which are referenced by external semantic ids only). A JSON
-                # part: basyx 2.2 writes XML in the AAS 3.1 namespace, which AAS 3.0 tools
-                # (aas-test-engines 1.0.3) reject, while the JSON is the same in both.
-                writer.write_all_aas_objects("/aasx/data.json", store, files, write_json=True)
-        else:
-            raise TwinError(f"unknown export format {fmt!r} (json, xml, aasx)")
+        tmp.write_bytes(data)
+        os.replace(tmp, out)
     except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
         raise TwinError(f"cannot write {out}: {exc.strerror}") from exc
     return out
+
+
+def _serialise(env: TwinEnvironment, fmt: ExportFormat) -> bytes:
+    store = env.object_store()
+    if fmt == "json":
+        text = io.StringIO()
+        write_aas_json_file(text, store)
+        return text.getvalue().encode("utf-8")
+    if fmt == "xml":
+        buf = io.BytesIO()
+        write_aas_xml_file(buf, store)
+        return buf.getvalue()
+    if fmt == "aasx":
+        buf = io.BytesIO()
+        files = aasx.DictSupplementaryFileContainer()
+        with aasx.AASXWriter(buf) as writer:
+            # one aas-spec part holding every object (write_aas would drop the concept
+            # descriptions, which are referenced by external semantic ids only). A JSON
+            # part: basyx 2.2 writes XML in the AAS 3.1 namespace, which AAS 3.0 tools
+            # (aas-test-engines 1.0.3) reject, while the JSON is the same in both.
+            writer.write_all_aas_objects("/aasx/data.json", store, files, write_json=True)
+        return buf.getvalue()
+    raise TwinError(f"unknown export format {fmt!r} (json, xml, aasx)")
 
 
 def read_twin_file(path: str | Path, fmt: ExportFormat
