@@ -7,7 +7,6 @@ import threading
 import time
 from collections.abc import Iterator
 
-import httpx
 import pytest
 import uvicorn
 from fastapi import FastAPI
@@ -19,18 +18,6 @@ from flexprod.twin.builder import TwinEnvironment, build_twin
 from flexprod.twin.server import TwinStore, create_aas_app
 
 CONTROL = "http://control.test:5010"
-
-
-class AppTransport(httpx.BaseTransport):
-    """A sync httpx transport into an ASGI app (for the sync TwinClient, in process)."""
-
-    def __init__(self, app: FastAPI):
-        self.client = TestClient(app)
-
-    def handle_request(self, request: httpx.Request) -> httpx.Response:
-        r = self.client.request(request.method, str(request.url), headers=request.headers,
-                                content=request.read())
-        return httpx.Response(r.status_code, headers=r.headers, content=r.content)
 
 
 @pytest.fixture(scope="session")

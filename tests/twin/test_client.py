@@ -14,8 +14,9 @@ from flexprod.model.description import PlantDescription, reference_plant_path
 from flexprod.twin.builder import TwinEnvironment, build_twin
 from flexprod.twin.client import TwinClient
 from flexprod.twin.server import TwinStore, create_aas_app
+from testkit import AppTransport
 
-from .conftest import CONTROL, AppTransport, LiveServer, free_port
+from .conftest import CONTROL, LiveServer, free_port
 
 
 @pytest.mark.parametrize("prefix", ["", "/api/v3.0"])
