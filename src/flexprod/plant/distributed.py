@@ -28,7 +28,7 @@ import httpx
 from pydantic import BaseModel, ConfigDict, Field
 
 from flexprod.errors import FaultError, PlantError, PreconditionError, UnknownModuleError
-from flexprod.model.description import FunctionalitySpec
+from flexprod.model.description import FunctionalitySpec, WorkpieceBase
 from flexprod.model.expressions import parse_condition, parse_effect
 from flexprod.model.state import PlantState, WorkpieceState
 
@@ -62,17 +62,8 @@ class PeerLink(Protocol):
         """Ask the owner to apply a change of the module's places; raise a PlantError."""
 
 
-class WorkpieceData(BaseModel):
-    """A workpiece as a status body describes it (``WorkpieceState.to_dict``)."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    id: str
-    material: str
-    shape: str = "sheet"
-    features: list[str] = []
-    checks: list[str] = []
-    returned: bool = False
+#: a workpiece as a status body describes it (``WorkpieceState.to_dict``)
+WorkpieceData = WorkpieceBase
 
 
 class ModuleSnapshot(BaseModel):
