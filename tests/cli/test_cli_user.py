@@ -24,7 +24,8 @@ def _out(res: object) -> str:
 
 
 @pytest.mark.parametrize("command", [["plan", ""], ["plan", "   "], ["run", "", "--mes",
-                                     "http://127.0.0.1:9"], ["demo", " "]])
+                                     "http://127.0.0.1:9"], ["demo", " "],
+                                     ["prompt", "manager", ""]])
 def test_an_empty_task_is_bad_input_not_a_refusal(command: list[str]) -> None:
     res = runner.invoke(app, command)
     assert res.exit_code == 1

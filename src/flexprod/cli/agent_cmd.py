@@ -58,6 +58,7 @@ def prompt_manager(
     """Print the manager agent's prompt for a task (paper Table 2)."""
     from flexprod.agents.prompts import manager_prompt
 
+    require_task(task)
     try:
         twin, state = _load(plant, aas, control_url)
         typer.echo(manager_prompt(twin, task, state))
