@@ -12,6 +12,7 @@ duplicate id, an expression using an unknown state variable). Both raise
 
 from __future__ import annotations
 
+import ast
 import string
 from pathlib import Path
 from typing import Any, Literal
@@ -20,12 +21,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from flexprod.errors import DescriptionError, ExpressionError
-from flexprod.model.expressions import (
-    CONDITION_FUNCTIONS,
-    EFFECT_FUNCTIONS,
-    parse_condition,
-    parse_effect,
-)
+from flexprod.model.expressions import parse_condition, parse_effect
 
 __all__ = [
     "Clause",
@@ -558,8 +554,6 @@ def _check_expr(src: str, scope: set[str], targets: set[str], fail: Any, path: s
 def _check_terms(src: str, features: set[str], checks: set[str], fail: Any, path: str) -> None:
     eff = parse_effect(src)
     if eff.function in ("add_feature", "add_check") and eff.args:
-        import ast
-
         arg = eff.args[0]
         if isinstance(arg, ast.Constant):
             known = features if eff.function == "add_feature" else checks
@@ -590,7 +584,3 @@ def _check_rule(rule: RuleSpec, features: set[str], checks: set[str], fail: Any,
                 fail(f"{path}.params.{key}", f"unknown feature {f!r}")
     if "when" in p:
         _check_expr(str(p["when"]), set(), set(), fail, f"{path}.params.when", False)
-
-
-# keep the tables importable for documentation renderers
-EXPRESSION_FUNCTIONS = {**CONDITION_FUNCTIONS, **EFFECT_FUNCTIONS}
