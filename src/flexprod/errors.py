@@ -7,6 +7,7 @@ are assigned in one place per REST edge, from this tree, never from built-in exc
     FlexprodError
     ├── DescriptionError          a plant description file is invalid (names file and path)
     ├── ExpressionError           a precondition/effect expression cannot be parsed or evaluated
+    ├── OrderError                an order (JSON) does not fit the plant (carries the refusal kind)
     ├── PlantError                the (simulated) plant refused a call
     │   ├── UnknownModuleError            404
     │   ├── UnknownFunctionalityError     404
@@ -42,6 +43,7 @@ __all__ = [
     "FlexprodError",
     "InvariantError",
     "MesError",
+    "OrderError",
     "OrderNotFoundError",
     "ParameterError",
     "ParseError",
@@ -78,6 +80,16 @@ class DescriptionError(FlexprodError):
 
 class ExpressionError(FlexprodError):
     """A precondition or effect expression is malformed or refers to something unknown."""
+
+
+class OrderError(FlexprodError):
+    """An order asks for something this plant cannot honour; ``kind`` says what sort of thing
+    (``material``, ``operation``, ``stock``, ``parameter``, ``language``, ``nothing``,
+    ``rules``), the message names the detail and what the plant offers."""
+
+    def __init__(self, message: str, *, kind: str = "parameter"):
+        self.kind = kind
+        super().__init__(message)
 
 
 class PlantError(FlexprodError):

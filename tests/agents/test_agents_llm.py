@@ -40,7 +40,7 @@ def test_table2_completion_violates_r4_under_our_rules(twin: TwinPlant,
     assert [s.skill for s in steps] == ["S1", "T1", "P2", "T1", "I3", "T1", "S2"]
     assert steps[1].params == {"from": "storage_1", "to": "painting_1"}
     assert steps[3].params == {"from": "painting_1", "to": "inspection_1"}
-    violations = verify_process(twin, returned_state, steps, request=ref.request,
+    violations = verify_process(twin, returned_state, steps, product=ref.product,
                                 minimal=len(ref.steps))
     assert any(v.startswith("R4 ") and "faulty_checked" in v for v in violations), violations
 
@@ -167,11 +167,11 @@ def test_backend_specs() -> None:
 def test_deep_verification_finds_steps_the_plant_cannot_do_now(twin: TwinPlant,
                                                                state: PlantState) -> None:
     result = plan_task("produce a steel sheet with a hole", twin, state)
-    assert verify_process(twin, state, result.steps, request=result.request, deep=True) == []
+    assert verify_process(twin, state, result.steps, product=result.product, deep=True) == []
     # another workpiece occupies the CNC's fixture: the robot cannot unload there
     state.places["storage_1"]["A2"] = None
     state.places["cnc_1"]["port"] = "wp-steel-2"
-    violations = verify_process(twin, state, result.steps, request=result.request, deep=True)
+    violations = verify_process(twin, state, result.steps, product=result.product, deep=True)
     assert len(violations) == 1 and violations[0].startswith("step 4 (T1 on robotino_7) cannot")
 
 

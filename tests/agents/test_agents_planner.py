@@ -45,7 +45,7 @@ def test_plans_carry_modules_params_and_explanations(twin: TwinPlant, state: Pla
     assert steps[3].params == {"from": "inspection_1", "to": "cnc_1"}
     assert steps[4].module == "cnc_1" and steps[-1].params == {"workpiece": "wp-steel-1"}
     assert all(s.explanation for s in steps)
-    assert verify_process(twin, state, steps, request=result.request) == []
+    assert verify_process(twin, state, steps, product=result.product) == []
 
 
 @pytest.mark.parametrize(("task", "words"), [
@@ -74,7 +74,7 @@ def test_out_of_stock_is_refused(twin: TwinPlant, state: PlantState) -> None:
     for slot in ["A1", "A2", "A3"]:
         state.places["storage_1"][slot] = None
     result = plan_task("produce a steel sheet with a hole", twin, state)
-    assert not result.planned and "no steel workpiece is in stock" in (result.reason or "")
+    assert not result.planned and "no raw steel workpiece is in stock" in (result.reason or "")
     # a returned product that is not there
     result = plan_task(RETURNED_TASK, twin, state)
     assert not result.planned and "returned" in (result.reason or "")
@@ -85,7 +85,7 @@ def test_shipping_ends_with_t2_from_the_inspection(twin: TwinPlant, state: Plant
                        state)
     assert " ".join(s.skill for s in result.steps) == "S1 T1 I1 T1 M1 T1 I3 T2"
     assert result.steps[-1].params == {"from": "inspection_1"}
-    assert verify_process(twin, state, result.steps, request=result.request) == []
+    assert verify_process(twin, state, result.steps, product=result.product) == []
 
 
 def test_customer_as_a_noun_does_not_ship(twin: TwinPlant, returned_state: PlantState) -> None:
@@ -180,7 +180,7 @@ def test_a_seventh_module_is_used_with_no_code_change() -> None:
     result = plan_task("deburr the edges of a steel sheet", twin, state)
     assert " ".join(s.skill for s in result.steps) == "S1 T1 I1 T1 D1 T1 I3 T1 S2"
     assert result.steps[4].module == "deburring_1"
-    assert verify_process(twin, state, result.steps, request=result.request) == []
+    assert verify_process(twin, state, result.steps, product=result.product) == []
     # and the operator realises it, call by call, under the shared semantics
     cur = state
     for step in result.steps:

@@ -17,7 +17,7 @@ from flexprod.agents.prompts import (
     operator_prompt,
     repair_prompt,
 )
-from flexprod.agents.task import read_task
+from flexprod.agents.planner import plan_task
 from flexprod.agents.types import FunctionalityCall, SkillStep
 from flexprod.agents.verifier import verify_operator, verify_process
 from flexprod.model import PlantDescription, PlantState
@@ -81,8 +81,8 @@ def test_every_manager_example_passes_the_verifier(twin: TwinPlant) -> None:
     assert len(examples) == 2
     prompt = manager_prompt(twin, "x")
     for ex in examples:
-        request = read_task(ex.task, twin.description)
-        assert verify_process(twin, ex.state, ex.steps, request=request,
+        product = plan_task(ex.task, twin, ex.state).product
+        assert verify_process(twin, ex.state, ex.steps, product=product,
                               minimal=len(ex.steps)) == []
         # and the text shown in the prompt parses back to the same chain
         block = prompt.split("{" + ex.task + "}\nOutput:\n", 1)[1].split("\n\nInput:", 1)[0]

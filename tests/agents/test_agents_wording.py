@@ -39,7 +39,7 @@ PLANNED: list[tuple[str, str, str]] = [
      "wood"),
     ("an aluminum sign with a laser-etched pattern", ENGRAVE, "aluminium"),
     ("make a hole in a plastic sheet", HOLE, "plastic"),
-    ("bore two holes into a steel sheet", HOLE, "steel"),  # features are a set: one M1
+    ("bore a hole into a steel sheet", HOLE, "steel"),
     ("steel, drilled and polished", "S1 T1 I1 T1 M1 M3 T1 I3 T1 S2", "steel"),
     ("coat a wooden board in red", COAT, "wood"),
     ("put a painted pattern on a plastic sheet", PRINT, "plastic"),
@@ -134,6 +134,8 @@ REFUSED: list[tuple[str, list[str]]] = [
     ("cut a steel sheet in half", ["nothing this plant can do"]),
     ("Etch a logo into a plastic sheet.", ["plastic", "steel, aluminium, wood"]),
     ("Produce a gold nameplate.", ["gold", "not a material of this plant"]),
+    # a count of a feature is refused, not silently made once (issue 9)
+    ("bore two holes into a steel sheet", ["two holes", "once per workpiece"]),
     ("anodize an aluminium sheet", ["'anodize'", "no skill of this plant"]),
     ("a steel sheet with a threaded hole", ["'threaded'", "no skill of this plant"]),
     ("hello", ["nothing this plant can do", "drilling"]),
@@ -156,7 +158,7 @@ def test_wording_is_planned(twin: TwinPlant, state: PlantState, task: str, expec
     assert result.planned, (result.reason, result.request.notes)
     assert chain(result) == expected, result.request.notes
     assert state.workpieces[str(result.workpiece)].material == material
-    assert verify_process(twin, state, result.steps, request=result.request, deep=True) == []
+    assert verify_process(twin, state, result.steps, product=result.product, deep=True) == []
     assert "evil" not in repr(result.steps)
 
 
@@ -176,7 +178,7 @@ def test_out_of_stock_is_refused(twin: TwinPlant, state: PlantState) -> None:
         state.places[str(ref.module)][str(ref.place)] = None
         state.workpieces.pop(wp_id)
     result = plan_task("I want an acrylic sheet with a drilled hole.", twin, state)
-    assert not result.planned and "no plastic workpiece is in stock" in (result.reason or "")
+    assert not result.planned and "no raw plastic workpiece is in stock" in (result.reason or "")
 
 
 def test_notes_say_what_was_ignored(twin: TwinPlant) -> None:
@@ -228,7 +230,7 @@ def test_returned_products_are_checked_first(twin: TwinPlant, state: PlantState,
     result = plan_task(task, twin, state)
     assert result.planned, (result.reason, result.request.notes)
     assert chain(result) == expected and result.workpiece == "wp-returned-1"
-    assert verify_process(twin, state, result.steps, request=result.request, deep=True) == []
+    assert verify_process(twin, state, result.steps, product=result.product, deep=True) == []
 
 
 def test_a_returned_product_with_nothing_new_to_do_is_refused(twin: TwinPlant,
@@ -246,7 +248,7 @@ def test_a_plan_that_skips_the_rework_fails_verification(twin: TwinPlant,
     good = plan_task(task, twin, state)
     lazy = plan_task("the returned aluminium nameplate: test the quality", twin, state)
     assert lazy.planned and "M3" not in chain(lazy)
-    violations = verify_process(twin, state, lazy.steps, request=good.request)
+    violations = verify_process(twin, state, lazy.steps, product=good.product)
     assert any("polished again" in v for v in violations), violations
 
 
@@ -281,7 +283,7 @@ def test_the_same_wording_works_on_other_plants(other_plants: Plants,
         result = plan_task(task, twin, state)
         assert result.planned and chain(result) == expected, (plant_name, task, result.reason)
         assert state.workpieces[str(result.workpiece)].material == material
-        assert verify_process(twin, state, result.steps, request=result.request) == [], task
+        assert verify_process(twin, state, result.steps, product=result.product) == [], task
     for task, words in REFUSED:
         result = plan_task(task, twin, state)
         assert not result.planned, (plant_name, task)
@@ -295,7 +297,7 @@ def test_the_generated_plant_uses_its_own_modules(other_plants: Plants) -> None:
     ids = {m.id for m in twin.description.modules}
     assert chain(result) == "S1 T1 I1 T1 M1 M2 T1 P1 T1 I3 T2"
     assert all(s.module in ids for s in result.steps)
-    assert verify_process(twin, state, result.steps, request=result.request, deep=True) == []
+    assert verify_process(twin, state, result.steps, product=result.product, deep=True) == []
 
 
 def test_the_seventh_module_is_read_from_paraphrases(other_plants: Plants) -> None:

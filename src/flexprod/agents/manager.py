@@ -14,16 +14,18 @@ from typing import Any, Literal
 
 from flexprod.agents.backends import Backend, PlannerBackend, as_backend
 from flexprod.agents.parsing import ParsedProcess, parse_process_answer
-from flexprod.agents.planner import PlanResult, plan_task, stock
+from flexprod.agents.planner import OrderPlan, PlanResult, plan_order, raw_stock
 from flexprod.agents.prompts import MANAGER_SCHEMA, manager_prompt, repair_prompt
 from flexprod.agents.types import ProcessPlan, SkillStep
+from flexprod.agents.understand import Understanding, understand, understand_order
 from flexprod.agents.verifier import verify_process
 from flexprod.errors import ParseError
 from flexprod.model.description import PlantDescription
+from flexprod.model.order import Order, product_text
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant
 
-__all__ = ["DEFAULT_ROUNDS", "ManagerAgent", "complete_steps", "plan"]
+__all__ = ["DEFAULT_ROUNDS", "ManagerAgent", "OrderPlan", "complete_steps", "plan"]
 
 DEFAULT_ROUNDS = 3
 
@@ -95,11 +97,10 @@ def _workpiece_for(result: PlanResult, plant: PlantDescription, state: PlantStat
     """The workpiece an LLM plan works on: the planner's choice, else the first that fits."""
     if result.workpiece is not None:
         return result.workpiece
-    req = result.request
-    for wp, _ in stock(plant, state):
-        if wp.returned == req.returned and (req.material is None or wp.material == req.material):
-            return wp.id
-    return None
+    if result.product is None:
+        return None
+    items = raw_stock(plant, state, result.product)
+    return items[0][0].id if items else None
 
 
 class ManagerAgent:
@@ -110,12 +111,55 @@ class ManagerAgent:
         self.max_rounds = max(1, max_rounds)
 
     def plan(self, task: str, twin: TwinPlant, state: PlantState) -> ProcessPlan:
-        """Plan a task from the current state; a refusal is a plan with outcome ``refused``."""
-        plant = twin.description
+        """Plan a task's first workpiece; a refusal is a plan with outcome ``refused``."""
+        return self.plan_order(task, twin, state)[0]
+
+    def plan_order(self, task: str, twin: TwinPlant, state: PlantState,
+                   order: Order | None = None) -> list[ProcessPlan]:
+        """One verified plan per workpiece of the order (read from ``task`` unless given),
+        each from its own stock piece; or one refused plan saying why."""
         start = time.perf_counter()
-        reference = plan_task(task, twin, state)
+        got: Understanding = (understand_order(order, twin, task) if order is not None
+                              else understand(task, twin, state))
+        model = not isinstance(self.backend, PlannerBackend)
+        if got.order is None:
+            if model and order is None:  # the model reads the task itself
+                return [self._from_model(task, twin, state, PlanResult(task=task))]
+            return [self._refused(task, got.reason or "the task cannot be read", got.kind,
+                                  start)]
+        planned = plan_order(got.order, twin, state)
+        if not planned.planned or not planned.plans:
+            if model and got.order.workpieces == 1:
+                return [self._from_model(task, twin, state, PlanResult(task=task))]
+            return [self._refused(task, planned.reason or "the order cannot be planned",
+                                  planned.kind, start, got.order)]
+        out = []
+        for result in planned.plans:
+            result.task = task
+            if isinstance(self.backend, PlannerBackend):
+                out.append(self._from_planner(task, twin, state, result, start))
+            else:
+                many = got.order.workpieces > 1
+                text = product_text(twin.description, result.product) if (
+                    many and result.product is not None) else task
+                out.append(self._from_model(text, twin, state, result))
+            out[-1].order = got.order
+            out[-1].product = result.product
+            if out[-1].outcome != "planned":
+                return [out[-1]]
+        return out
+
+    def _refused(self, task: str, reason: str, kind: str | None, start: float,
+                 order: Order | None = None) -> ProcessPlan:
         if isinstance(self.backend, PlannerBackend):
-            return self._from_planner(task, twin, state, reference, start)
+            self.backend.record(task, f"Refused: {reason}", time.perf_counter() - start)
+        return ProcessPlan(outcome="refused", task=task, reason=reason, kind=kind,
+                           backend=self.backend.name, first_round="refused", order=order)
+
+    def _from_model(self, task: str, twin: TwinPlant, state: PlantState,
+                    reference: PlanResult) -> ProcessPlan:
+        """An LLM plans the workpiece; the verifier checks it against the order."""
+        plant = twin.description
         minimal = len(reference.steps) if reference.planned else None
         workpiece = _workpiece_for(reference, plant, state)
         prompt = manager_prompt(twin, task, state)
@@ -140,7 +184,7 @@ class ManagerAgent:
                 steps = complete_steps(plant, state, parsed, workpiece)
                 if first is None:
                     first, first_steps = "planned", steps
-                violations = verify_process(twin, state, steps, request=reference.request,
+                violations = verify_process(twin, state, steps, product=reference.product,
                                             minimal=minimal, deep=True)
                 if not violations:
                     return ProcessPlan(outcome="planned", task=task, steps=steps,
@@ -152,17 +196,16 @@ class ManagerAgent:
         return ProcessPlan(
             outcome="refused", task=task, rounds=self.max_rounds, violations=violations,
             reason=(f"no valid plan after {self.max_rounds} round(s): " + "; ".join(violations)),
-            backend=self.backend.name, first_round=first, first_round_steps=first_steps)
+            backend=self.backend.name, first_round=first, first_round_steps=first_steps,
+            kind="rules")
 
     def _from_planner(self, task: str, twin: TwinPlant, state: PlantState,
                       result: PlanResult, start: float) -> ProcessPlan:
         name = self.backend.name
         assert isinstance(self.backend, PlannerBackend)
         if not result.planned:
-            self.backend.record(task, f"Refused: {result.reason}", time.perf_counter() - start)
-            return ProcessPlan(outcome="refused", task=task, reason=result.reason, backend=name,
-                               first_round="refused")
-        violations = verify_process(twin, state, result.steps, request=result.request)
+            return self._refused(task, result.reason or "", result.kind, start)
+        violations = verify_process(twin, state, result.steps, product=result.product)
         chain = " – ".join(f"({s.skill})" for s in result.steps)
         self.backend.record(task, "{" + chain + "}", time.perf_counter() - start)
         if violations:  # a planner bug: never let it through

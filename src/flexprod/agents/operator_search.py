@@ -36,8 +36,8 @@ from flexprod.model.semantics import apply_call, handover_ready
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant
 
-__all__ = ["call_description", "describe_goal", "effect_calls", "goal_test", "search_calls",
-           "step_skill", "workpiece_of"]
+__all__ = ["call_description", "describe_goal", "effect_calls", "given_params", "goal_test",
+           "search_calls", "step_skill", "workpiece_of"]
 
 _MAX_NODES = 20000
 
@@ -174,10 +174,27 @@ def _values(par: ParameterSpec, plant: PlantDescription, hints: list[str] | None
     return []
 
 
+def given_params(plant: PlantDescription, step: SkillStep) -> dict[str, Any]:
+    """The parameters a step gives for its calls (an order's ``diameter_mm``, a store's
+    ``slot``): every name a realising functionality takes, except module references."""
+    mod = plant.module(step.module)
+    skill = mod.skill(step.skill) if mod else None
+    if mod is None or skill is None:
+        return {}
+    names = {p.name for name in skill.realised_by if (f := mod.functionality(name))
+             for p in f.parameters if p.type not in ("module", "workpiece")}
+    own = {p.name for p in skill.parameters}
+    return {k: v for k, v in step.params.items() if k in names and k not in own
+            and v is not None}
+
+
 def _param_sets(func: FunctionalitySpec, plant: PlantDescription,
-                hints: list[str] | None) -> list[dict[str, Any]]:
+                hints: list[str] | None, given: dict[str, Any] | None = None
+                ) -> list[dict[str, Any]]:
     names = [p.name for p in func.parameters]
-    choices = [_values(p, plant, hints) for p in func.parameters]
+    given = given or {}
+    choices = [[given[p.name]] if p.name in given else _values(p, plant, hints)
+               for p in func.parameters]
     out = []
     for combo in itertools.product(*choices):
         out.append({n: v for n, v in zip(names, combo, strict=True) if v is not None})
@@ -227,10 +244,12 @@ def search_calls(twin: TwinPlant, state: PlantState, step: SkillStep) -> list[Fu
              if (f := mod.functionality(name)) is not None]
     chain = None
     must = effect_calls(plant, state, step)
+    given = given_params(plant, step)
     for restrict in (hints, None):  # the modules the step names first, then any module
-        moves = [(f, p) for f in funcs for p in _param_sets(f, plant, restrict)]
+        moves = [(f, p) for f in funcs for p in _param_sets(f, plant, restrict, given)]
         chain = _bfs(plant, state, mod, moves, goal, wp_id,
-                     _MAX_NODES if restrict is not None else _MAX_NODES // 10, must)
+                     _MAX_NODES if restrict is not None else _MAX_NODES // 10, must,
+                     frozenset(given))
         if chain is not None or not any(p.type == "module" for f in funcs
                                         for p in f.parameters):
             break
@@ -254,20 +273,21 @@ def search_calls(twin: TwinPlant, state: PlantState, step: SkillStep) -> list[Fu
 def _bfs(plant: PlantDescription, state: PlantState, mod: ModuleSpec,
          moves: list[tuple[FunctionalitySpec, dict[str, Any]]],
          goal: Callable[[PlantState], bool], wp_id: str, max_nodes: int = _MAX_NODES,
-         must: frozenset[str] = frozenset()
+         must: frozenset[str] = frozenset(), given: frozenset[str] = frozenset()
          ) -> list[tuple[FunctionalitySpec, dict[str, Any]]] | None:
     """Breadth-first search for the fewest calls reaching the goal (with one of ``must``
-    called on the way, if given)."""
+    called on the way, if given, and every ``given`` parameter passed to some call, so
+    that what the order asks for reaches the plant even when a module is already set)."""
     def others(st: PlantState) -> list[tuple[str, str, str]]:
         return [(m, p, h) for m, places in st.places.items() for p, h in places.items()
                 if h is not None and h != wp_id]
 
     fixed = others(state)  # an operator never moves another workpiece out of its way
-    start_key = (_key(state, mod.id, wp_id), not must)
+    start_key: _Key = (_key(state, mod.id, wp_id), not must, frozenset[str]())
     parents: dict[_Key, tuple[_Key, FunctionalitySpec, dict[str, Any]] | None] = {start_key: None}
     states = {start_key: state}
     queue = deque([start_key])
-    found: _Key | None = start_key if goal(state) and not must else None
+    found: _Key | None = start_key if goal(state) and not must and not given else None
     while queue and found is None and len(parents) < max_nodes:
         key = queue.popleft()
         cur = states.pop(key)
@@ -277,11 +297,12 @@ def _bfs(plant: PlantDescription, state: PlantState, mod: ModuleSpec,
             except PlantError:
                 continue
             called = bool(key[1]) or func.name in must
-            nkey = (_key(res.state, mod.id, wp_id), called)
+            used = key[2] | (given & set(params))
+            nkey = (_key(res.state, mod.id, wp_id), called, used)
             if nkey in parents or others(res.state) != fixed:
                 continue
             parents[nkey] = (key, func, res.params)
-            if called and goal(res.state):
+            if called and used == given and goal(res.state):
                 found = nkey
                 break
             states[nkey] = res.state

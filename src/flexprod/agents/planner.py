@@ -19,21 +19,34 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from flexprod.agents.task import TaskRequest, read_task
+from flexprod.agents.task import TaskRequest
 from flexprod.agents.types import SkillStep
-from flexprod.model.description import ModuleSpec, PlantDescription, RuleSpec, SkillSpec
-from flexprod.model.expressions import parse_condition
+from flexprod.model.description import ModuleSpec, PlantDescription, SkillSpec
+from flexprod.model.order import Order, ProductOrder, resolve_destination
 from flexprod.model.semantics import skill_applicable
-from flexprod.model.state import PlantState, WorkpieceState
+from flexprod.model.skills import (
+    destination_parameter,
+    material_limit_reason,
+    order_parameters,
+    rule_applies,
+)
+from flexprod.model.state import OUTSIDE, PlantState, WorkpieceState
 from flexprod.twin.view import TwinPlant
 
 __all__ = [
+    "OrderPlan",
     "PlanResult",
     "SkillSearch",
+    "best_target",
     "material_limit_reason",
     "minimal_steps",
+    "plan_order",
+    "plan_product",
     "plan_task",
+    "plan_task_order",
+    "raw_stock",
     "rework_features",
+    "rule_applies",
     "stock",
     "target_candidates",
 ]
@@ -46,36 +59,32 @@ class PlanResult:
     """The planner's answer: steps, or a refusal with the reason."""
 
     task: str
-    request: TaskRequest
+    request: TaskRequest | None = None
     steps: list[SkillStep] = field(default_factory=list)
     workpiece: str | None = None
     target_features: list[str] = field(default_factory=list)
     reason: str | None = None
+    kind: str | None = None  # the refusal kind (flexprod.model.order.REFUSAL_KINDS)
+    order: Order | None = None
+    product: ProductOrder | None = None
 
     @property
     def planned(self) -> bool:
         return self.reason is None
 
 
-class _WpScope:
-    def __init__(self, wp: WorkpieceState):
-        self.wp = wp
+@dataclass
+class OrderPlan:
+    """One plan per workpiece of an order, or the refusal of the whole order."""
 
-    def lookup(self, name: str) -> Any:
-        if name == "wp":
-            return self.wp
-        raise KeyError(name)
+    order: Order | None
+    plans: list[PlanResult] = field(default_factory=list)
+    reason: str | None = None
+    kind: str | None = None
 
-    def call(self, name: str, args: list[Any]) -> Any:
-        if name == "len":
-            return len(args[0]) if args[0] is not None else 0
-        raise KeyError(name)
-
-
-def rule_applies(rule: RuleSpec, initial: WorkpieceState) -> bool:
-    """Whether a check_before_processing rule's ``when`` holds for the initial workpiece."""
-    when = rule.params.get("when")
-    return True if not when else parse_condition(str(when)).holds(_WpScope(initial))
+    @property
+    def planned(self) -> bool:
+        return self.reason is None
 
 
 def stock(plant: PlantDescription, state: PlantState) -> list[tuple[WorkpieceState, ModuleSpec]]:
@@ -89,17 +98,6 @@ def stock(plant: PlantDescription, state: PlantState) -> list[tuple[WorkpieceSta
             if holder is not None and holder in state.workpieces:
                 out.append((state.workpieces[holder], mod))
     return out
-
-
-def material_limit_reason(mod: ModuleSpec, skill: SkillSpec, material: str) -> str | None:
-    """The plain-words reason a skill cannot be applied to a material, or ``None``."""
-    if skill.material_limit is None:
-        return None
-    allowed = mod.material_limits.get(skill.material_limit, [])
-    if material in allowed:
-        return None
-    return (f"{skill.name} ({skill.id}) is not possible for {material}: the {mod.name}'s "
-            f"technical data allows {skill.material_limit} only for {', '.join(allowed)}")
 
 
 @dataclass(frozen=True)
@@ -118,8 +116,13 @@ class SkillSearch:
 
     def __init__(self, plant: PlantDescription, wp: WorkpieceState, home: ModuleSpec,
                  target: frozenset[str], target_checks: frozenset[str], ship: bool,
-                 state: PlantState | None = None, rework: frozenset[str] = frozenset()):
+                 state: PlantState | None = None, rework: frozenset[str] = frozenset(),
+                 params: dict[str, dict[str, Any]] | None = None,
+                 store_at: str | None = None, slot: str | None = None):
         self.plant = plant
+        self.params = params or {}
+        self.store_at = store_at
+        self.slot = slot
         self.rework = rework & frozenset(wp.features)
         self.wp = wp
         self.home = home
@@ -154,9 +157,28 @@ class SkillSearch:
                 and self.rework <= node.redone
                 and (not node.processed or self.after <= node.fresh))
 
+    def _step_params(self, mod: ModuleSpec, skill: SkillSpec) -> dict[str, Any]:
+        """What a step carries: the workpiece, a store's slot, the order's parameters."""
+        if skill.kind == "store":
+            out: dict[str, Any] = {"workpiece": self.wp.id}
+            dest = destination_parameter(mod, skill)
+            if self.slot is not None and dest is not None:
+                out[dest.name] = self.slot
+            return out
+        if skill.kind != "process":
+            return {}
+        names = {p.name for p in order_parameters(mod, skill)}
+        out = {}
+        for feature in skill.adds_features:
+            out.update({k: v for k, v in self.params.get(feature, {}).items() if k in names})
+        return out
+
+    def _stores_here(self, mod: ModuleSpec) -> bool:
+        return "store" in self.end_kinds and (self.store_at is None or mod.id == self.store_at)
+
     def _useful_at(self, mod: ModuleSpec, node: _Node) -> bool:
         for skill in mod.skills:
-            if skill.kind == "store" and "store" in self.end_kinds:
+            if skill.kind == "store" and self._stores_here(mod):
                 return True
             if skill.kind == "process" and set(skill.adds_features) <= self.target \
                     and self._adds(frozenset(skill.adds_features), node):
@@ -182,8 +204,8 @@ class SkillSearch:
         for skill in here.skills:
             nxt = self._apply(here, skill, node, wp)
             if nxt is not None:
-                params = {"workpiece": self.wp.id} if skill.kind == "store" else {}
-                yield SkillStep(skill=skill.id, module=here.id, params=params), nxt
+                yield (SkillStep(skill=skill.id, module=here.id,
+                                 params=self._step_params(here, skill)), nxt)
         if "ship" in self.end_kinds and self._goal(node):
             for robot in self.plant.modules:
                 for skill in robot.skills:
@@ -204,7 +226,7 @@ class SkillSearch:
         if skill_applicable(skill, wp):
             return None
         if skill.kind == "store":
-            if "store" in self.end_kinds and self._goal(node):
+            if self._stores_here(mod) and self._goal(node):
                 return replace(node, loc=mod.id, done=True)
             return None
         if material_limit_reason(mod, skill, self.wp.material) is not None:
@@ -332,6 +354,184 @@ def rework_features(plant: PlantDescription, req: TaskRequest,
     return frozenset(out)
 
 
+def raw_stock(plant: PlantDescription, state: PlantState, product: ProductOrder,
+              exclude: frozenset[str] | set[str] = frozenset()
+              ) -> list[tuple[WorkpieceState, ModuleSpec]]:
+    """The stock a product may be made from: the named piece; else returned pieces for
+    rework; else raw pieces (never processed, not returned) of the material and shape.
+    Pieces in ``exclude`` (chosen for other workpieces of the order) are left out."""
+    items = [(w, m) for w, m in stock(plant, state) if w.id not in exclude]
+    if product.workpiece is not None:
+        return [(w, m) for w, m in items if w.id == product.workpiece]
+    if product.returned:
+        items = [(w, m) for w, m in items if w.returned]
+    else:
+        items = [(w, m) for w, m in items if not w.returned and not w.features]
+    if product.material is not None:
+        items = [(w, m) for w, m in items if w.material == product.material]
+    if product.shape is not None:
+        items = [(w, m) for w, m in items if w.shape == product.shape]
+    return items
+
+
+def _stock_words(product: ProductOrder) -> str:
+    what = "returned" if product.returned else "raw"
+    return " ".join(x for x in (what, product.material, product.shape or "workpiece") if x)
+
+
+def _no_stock(plant: PlantDescription, state: PlantState, product: ProductOrder,
+              exclude: frozenset[str] | set[str]) -> str:
+    if product.workpiece is not None:
+        ref = state.location(product.workpiece) if product.workpiece in state.workpieces \
+            else None
+        if product.workpiece in exclude:
+            return f"workpiece {product.workpiece} is named twice in the order"
+        if ref is None:
+            ids = ", ".join(sorted(w.id for w, _ in stock(plant, state))) or "none"
+            return f"{product.workpiece}: no such workpiece in stock (in stock: {ids})"
+        return (f"workpiece {product.workpiece} is not in stock (it is at "
+                f"{ref.module or OUTSIDE}/{ref.place})")
+    return f"no {_stock_words(product)} is in stock"
+
+
+def _slot_problem(plant: PlantDescription, state: PlantState, product: ProductOrder,
+                  wp_id: str) -> str | None:
+    module, slot = resolve_destination(plant, product.destination)
+    if slot is None:
+        return None
+    holder = state.places.get(module, {}).get(slot)
+    if holder is not None and holder != wp_id:
+        return f"slot {slot} of {module} holds {holder}"
+    return None
+
+
+def _store_target(plant: PlantDescription, product: ProductOrder) -> tuple[str | None,
+                                                                           str | None]:
+    if product.ships:
+        return None, None
+    module, slot = resolve_destination(plant, product.destination)
+    return (None if product.destination is None else module), slot
+
+
+def plan_product(product: ProductOrder, twin: TwinPlant, state: PlantState, *,
+                 exclude: frozenset[str] | set[str] = frozenset(), task: str = "",
+                 order: Order | None = None) -> PlanResult:
+    """The shortest plan that makes one workpiece of ``product`` from the live stock."""
+    plant = twin.description
+    result = PlanResult(task=task, order=order, product=product)
+    items = raw_stock(plant, state, product, exclude)
+    if not items:
+        result.reason, result.kind = _no_stock(plant, state, product, exclude), "stock"
+        return result
+    store_at, slot = _store_target(plant, product)
+    checks = frozenset(product.checks)
+    best: tuple[int, list[SkillStep], WorkpieceState] | None = None
+    tried: set[tuple[Any, ...]] = set()
+    reasons: list[str] = []
+    for wp, home in items:
+        sig = (wp.material, wp.shape, tuple(sorted(wp.features)), tuple(sorted(wp.checks)),
+               wp.returned, home.id)
+        if sig in tried:
+            continue
+        tried.add(sig)
+        why = _slot_problem(plant, state, product, wp.id)
+        if why is not None:
+            reasons.append(why)
+            continue
+        target = frozenset(wp.features) | frozenset(product.features)
+        rework = frozenset(product.rework) & frozenset(wp.features)
+        steps = SkillSearch(plant, wp, home, target, checks, product.ships, state, rework,
+                            params=dict(product.features), store_at=store_at,
+                            slot=slot).search()
+        if steps is not None and (best is None or len(steps) < best[0]):
+            best = (len(steps), steps, wp)
+        elif steps is None:
+            reasons.extend(_why_not(plant, wp, target, product))
+    if best is None:
+        result.reason = reasons[0] if reasons else "no valid plan under the process rules"
+        result.kind = "stock" if reasons and reasons[0].startswith("slot") else (
+            "material" if " is not possible for " in result.reason else "rules")
+        return result
+    _, steps, wp = best
+    kinds = {s.kind for step in steps if (found := plant.skill(step.skill)) for s in [found[1]]}
+    if kinds <= {"retrieve", "store"}:
+        has = ", ".join(sorted(wp.features)) or "no features"
+        result.reason = (f"nothing to do: {wp.id} already has what the task asks for ({has}); "
+                         "say what is to be done again (for example \"polish it again\")")
+        result.kind = "nothing"
+        return result
+    _steps_text(plant, wp, steps)
+    result.steps = steps
+    result.workpiece = wp.id
+    result.target_features = sorted(frozenset(wp.features) | frozenset(product.features))
+    return result
+
+
+def plan_order(order: Order, twin: TwinPlant, state: PlantState, *,
+               exclude: frozenset[str] | set[str] = frozenset()) -> OrderPlan:
+    """One plan per workpiece (each from its own stock piece), or the first refusal."""
+    chosen: set[str] = set(exclude)
+    plans: list[PlanResult] = []
+    for product in order.products:
+        for _ in range(product.quantity):
+            res = plan_product(product, twin, state, exclude=chosen, task=order.task or "",
+                               order=order)
+            if not res.planned:
+                return OrderPlan(order, plans, res.reason, res.kind)
+            assert res.workpiece is not None
+            chosen.add(res.workpiece)
+            plans.append(res)
+    return OrderPlan(order, plans)
+
+
+def best_target(plant: PlantDescription, req: TaskRequest, wp: WorkpieceState,
+                home: ModuleSpec, state: PlantState | None
+                ) -> tuple[frozenset[str] | None, list[str]]:
+    """The feature set (among the task's readings) with the shortest plan for ``wp``, or
+    ``None`` with the reasons none can be planned (material limits first)."""
+    cands = target_candidates(plant, req, frozenset(wp.features))
+    rework = rework_features(plant, req, frozenset(wp.features))
+    checks = frozenset(c for sid in req.check_skills
+                       for _, s in _skill_by_id(plant, sid)[:1] for c in s.adds_checks)
+    best: tuple[int, frozenset[str]] | None = None
+    for target in cands:
+        steps = SkillSearch(plant, wp, home, target, checks, req.ship, state, rework).search()
+        if steps is not None and (best is None or len(steps) < best[0]):
+            best = (len(steps), target)
+    if best is not None:
+        return best[1], []
+    reasons = _limits(plant, req, wp)
+    if not reasons and cands:
+        reasons = _why_not(plant, wp, cands[0], None)
+    return None, reasons
+
+
+def plan_task(task: str, twin: TwinPlant, state: PlantState, reader: Any = None
+              ) -> PlanResult:
+    """Plan a task on the plant the twin describes, from the live state: its first workpiece
+    (all of them: :func:`plan_task_order`)."""
+    res = plan_task_order(task, twin, state, reader)
+    if res.plans:
+        first = res.plans[0]
+        if res.planned:
+            return first
+    return PlanResult(task=task, order=res.order, reason=res.reason, kind=res.kind)
+
+
+def plan_task_order(task: str, twin: TwinPlant, state: PlantState, reader: Any = None
+                    ) -> OrderPlan:
+    """Read a task into an order (the built-in reader unless given) and plan all of it."""
+    from flexprod.agents.understand import understand
+
+    got = understand(task, twin, state, reader)
+    if got.order is None:
+        return OrderPlan(None, [], got.reason, got.kind)
+    res = plan_order(got.order, twin, state)
+    for plan in res.plans:
+        plan.task = task
+    return res
+
+
 def _steps_text(plant: PlantDescription, wp: WorkpieceState, steps: list[SkillStep]) -> None:
     """Fill each step's explanation from the twin's names and descriptions."""
     for step in steps:
@@ -347,91 +547,19 @@ def _steps_text(plant: PlantDescription, wp: WorkpieceState, steps: list[SkillSt
             step.explanation = (f"transport the workpiece from the {a.name if a else '?'} "
                                 f"to the {b.name if b else '?'}")
         elif skill.kind == "store":
-            step.explanation = f"store the final product in the {mod.name}"
+            slot = [v for k, v in step.params.items() if k != "workpiece"]
+            step.explanation = f"store the final product in the {mod.name}" + (
+                f" (slot {slot[0]})" if slot else "")
         elif skill.kind == "ship":
             step.explanation = skill.description
         else:
-            step.explanation = f"{skill.description} ({mod.name})"
+            extra = ", ".join(f"{k} {v}" for k, v in step.params.items())
+            step.explanation = f"{skill.description} ({mod.name}" + (
+                f"; {extra})" if extra else ")")
 
 
-def _pick_workpieces(plant: PlantDescription, state: PlantState, req: TaskRequest
-                     ) -> tuple[list[tuple[WorkpieceState, ModuleSpec]], str | None]:
-    items = stock(plant, state)
-    if req.material is None and req.unknown_material is not None:
-        return [], (f"{req.unknown_material} is not a material of this plant "
-                    f"(materials: {', '.join(plant.material_names)})")
-    items = [(w, m) for w, m in items if w.returned == req.returned]
-    what = "returned " if req.returned else ""
-    if req.material is not None:
-        items = [(w, m) for w, m in items if w.material == req.material]
-        what += req.material + " "
-    if not items:
-        return [], f"no {what}workpiece is in stock"
-    if req.shape is not None:
-        shaped = [(w, m) for w, m in items if w.shape == req.shape]
-        items = shaped or items
-    return items, None
-
-
-def plan_task(task: str, twin: TwinPlant, state: PlantState) -> PlanResult:
-    """Plan a task on the plant the twin describes, from the live state (see module doc)."""
-    plant = twin.description
-    req = read_task(task, plant)
-    result = PlanResult(task=task, request=req)
-    names = sorted({s.name for m in plant.modules for s in m.skills if s.kind == "process"})
-    if req.unknown_operations:
-        ops = ", ".join(repr(o) for o in dict.fromkeys(req.unknown_operations))
-        result.reason = (f"the task asks for {ops}, which no skill of this plant does (its "
-                         "processing skills: " + ", ".join(names) + ")")
-        return result
-    if not req.asks_for_something:
-        result.reason = ("the task asks for nothing this plant can do (its processing skills: "
-                         + ", ".join(names) + ")")
-        return result
-    items, why = _pick_workpieces(plant, state, req)
-    if why is not None:
-        result.reason = why
-        return result
-    target_checks = frozenset(c for sid in req.check_skills
-                              for _, s in _skill_by_id(plant, sid)[:1] for c in s.adds_checks)
-    best: tuple[int, list[SkillStep], WorkpieceState, frozenset[str]] | None = None
-    tried: set[tuple[Any, ...]] = set()
-    reasons: list[str] = []
-    for wp, home in items:
-        sig = (wp.material, wp.shape, tuple(sorted(wp.features)), tuple(sorted(wp.checks)),
-               wp.returned, home.id)
-        if sig in tried:
-            continue
-        tried.add(sig)
-        cands = target_candidates(plant, req, frozenset(wp.features))
-        rework = rework_features(plant, req, frozenset(wp.features))
-        for target in cands:
-            steps = SkillSearch(plant, wp, home, target, target_checks, req.ship,
-                                state, rework).search()
-            if steps is not None and (best is None or len(steps) < best[0]):
-                best = (len(steps), steps, wp, target)
-        if best is None:
-            reasons.extend(_why_not(plant, req, wp, cands))
-    if best is None:
-        result.reason = reasons[0] if reasons else "no valid plan under the process rules"
-        return result
-    _, steps, wp, target = best
-    kinds = {s.kind for step in steps if (found := plant.skill(step.skill)) for s in [found[1]]}
-    if kinds <= {"retrieve", "store"}:
-        has = ", ".join(sorted(wp.features)) or "no features"
-        result.reason = (f"nothing to do: {wp.id} already has what the task asks for ({has}); "
-                         "say what is to be done again (for example \"polish it again\")")
-        return result
-    _steps_text(plant, wp, steps)
-    result.steps = steps
-    result.workpiece = wp.id
-    result.target_features = sorted(target)
-    return result
-
-
-def _why_not(plant: PlantDescription, req: TaskRequest, wp: WorkpieceState,
-             cands: list[frozenset[str]]) -> list[str]:
-    """Plain-words reasons no candidate could be planned: material limits first."""
+def _limits(plant: PlantDescription, req: TaskRequest, wp: WorkpieceState) -> list[str]:
+    """Material limits that rule out every option of one of the task's mentions."""
     out: list[str] = []
     for group in req.feature_groups:
         limits = []
@@ -445,14 +573,27 @@ def _why_not(plant: PlantDescription, req: TaskRequest, wp: WorkpieceState,
                     limits.append(r)
         if not possible and limits:
             out.append("; ".join(dict.fromkeys(limits)))
-    if not out:
-        for sid in req.check_skills:
-            for _, skill in _skill_by_id(plant, sid)[:1]:
-                failed = skill_applicable(skill, wp)
+    return out
+
+
+def _why_not(plant: PlantDescription, wp: WorkpieceState, target: frozenset[str],
+             product: ProductOrder | None) -> list[str]:
+    """Plain-words reasons a feature set cannot be planned for a workpiece."""
+    out: list[str] = []
+    for feature in sorted(target - frozenset(wp.features)):
+        owners = [(m, s) for m in plant.modules for s in m.skills
+                  if s.kind == "process" and feature in s.adds_features]
+        limits = [r for m, s in owners if (r := material_limit_reason(m, s, wp.material))]
+        if owners and len(limits) == len(owners):
+            out.append("; ".join(dict.fromkeys(limits)))
+    for check in (product.checks if product else []):
+        for mod in plant.modules:
+            for skill in mod.skills:
+                failed = skill_applicable(skill, wp) if check in skill.adds_checks else []
                 if failed:
                     out.append(f"{skill.name} ({skill.id}) cannot be done: {'; '.join(failed)}")
-    if not out and cands:
-        want = ", ".join(sorted(cands[0]))
+    if not out:
+        want = ", ".join(sorted(target))
         out.append(f"no sequence of skills reaches the features {want} for {wp.id} "
                    "under the process rules")
     return out

@@ -51,7 +51,9 @@ Chosen behaviour where wording is ambiguous (tested in tests/agents/test_agents_
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
+from typing import Any
 
 from flexprod.agents.wording import (
     DETERMINERS,
@@ -60,18 +62,24 @@ from flexprod.agents.wording import (
     GENERIC_SHAPES,
     MATERIAL_TAILS,
     NEGATIONS,
+    NUMBER_WORDS,
     PUNCT,
     STOPWORDS,
+    UNITS,
     Clause,
     clauses,
     negated,
+    number_value,
     phrase,
     stem,
     tokenize,
+    unit_of,
 )
 from flexprod.model.description import ModuleSpec, PlantDescription, SkillSpec
+from flexprod.model.skills import order_parameters, storage_modules
 
-__all__ = ["Occurrence", "TaskRequest", "read_task", "stem", "tokenize"]
+__all__ = ["Measure", "Occurrence", "TaskRequest", "read_products", "read_task", "stem",
+           "tokenize"]
 
 _PUNCT = PUNCT
 _DETERMINERS = DETERMINERS
@@ -114,6 +122,18 @@ class Occurrence:
     negated: bool
 
 
+@dataclass(frozen=True)
+class Measure:
+    """A number with a unit in the task ("8 mm"), and the words next to it."""
+
+    pos: int
+    value: float
+    unit: str
+    dimension: str
+    factor: float  # to the dimension's base unit (mm, s, 1/min, %)
+    near: tuple[str, ...]  # stems of the words around it ("diamet", "deep")
+
+
 @dataclass
 class TaskRequest:
     """What the task asks for, in the twin's terms."""
@@ -136,6 +156,20 @@ class TaskRequest:
     unknown_operations: list[str] = field(default_factory=list)
     #: human-readable notes of what was recognised (for explanations and debugging)
     notes: list[str] = field(default_factory=list)
+    #: the token position of each feature group's mention (parallel to ``feature_groups``)
+    group_positions: list[int] = field(default_factory=list)
+    #: group index -> parameter values read for it ("red")
+    values: dict[int, list[str]] = field(default_factory=dict)
+    #: group index -> numbers with units read for it ("8 mm")
+    measures: dict[int, list[Measure]] = field(default_factory=dict)
+    #: how many such products ("two", "3 x")
+    quantity: int = 1
+    #: a stock id the task names (from a placeholder, see :func:`read_products`)
+    workpiece: str | None = None
+    #: a slot of a storage module to put the product into
+    slot: tuple[str, str] | None = None
+    #: details the reader found but could not place: (refusal kind, reason)
+    problems: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def asks_for_something(self) -> bool:
@@ -266,9 +300,11 @@ class _Vocabulary:
                 continue
             prev = tokens[i - 1] if i > 0 else None
             near = prev in _VALUE_BEFORE or (i + 1) in starts or i in ends or (i - 1) in ends
-            if near:
-                out.append((Occurrence(i, i + 1, (st,), negated(tokens, i)),
-                            [("skill", sid) for sid in self.values[st]]))
+            # a value far from any mention still belongs to the task: it is attached to a
+            # mention of its clause later ("paint a plastic sheet red")
+            kind = "skill" if near else "vskill"
+            out.append((Occurrence(i, i + 1, (st,), negated(tokens, i)),
+                        [("value", tokens[i])] + [(kind, sid) for sid in self.values[st]]))
         out.sort(key=lambda x: x[0].start)
         return out
 
@@ -361,14 +397,109 @@ def _clause_of(parts: list[Clause], i: int) -> int:
 
 
 def read_task(text: str, plant: PlantDescription) -> TaskRequest:
-    """Read a task text with the twin's vocabulary (see the module doc)."""
+    """The first (usually the only) product a task asks for (see :func:`read_products`)."""
+    return read_products(text, plant)[0]
+
+
+_MODULE_NOUNS = frozenset({"module", "machine", "cell", "station", "unit", "robot"})
+_INSTRUMENT = frozenset({"with", "using", "by", "on", "via", "in", "at", "into"})
+_STATEMENT_VERBS = frozenset({"is", "was", "are", "were", "seems", "seemed", "sounds",
+                              "sounded", "looks", "looked", "has", "had", "gets", "got"})
+_SLOT_WORDS = frozenset({"slot", "place", "position", "compartment", "shelf", "bin"})
+_PRODUCT_NOUNS = frozenset({"piece", "pieces", "workpiece", "workpieces", "part", "parts",
+                            "product", "products", "unit", "units", "item", "items",
+                            "copies", "copy", "sample", "samples", "pcs"})
+_COUNT_AFTER = frozenset({"x", "times", "of", "pcs"})
+_SEPARATORS = frozenset({"and", ",", ";", ".", "plus", "also", "!", "?"})
+_INDEFINITE = frozenset({"a", "an", "another", "one", "some", "second", "other"})
+_PLACEHOLDER = "wpref"
+
+
+@dataclass
+class _Details:
+    """Numbers, slots, stock ids and module references found before the vocabulary."""
+
+    reserved: set[int] = field(default_factory=set)
+    measures: list[Measure] = field(default_factory=list)
+    numbers: list[int] = field(default_factory=list)  # number tokens not yet placed
+    slots: list[tuple[int, str, str]] = field(default_factory=list)  # pos, module, slot
+    bad_slots: list[tuple[int, str]] = field(default_factory=list)
+    ids: list[tuple[int, str]] = field(default_factory=list)
+
+
+def _details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, str]) -> _Details:
+    out = _Details()
+    stems = [stem(t) if t not in _PUNCT else t for t in tokens]
+    places = {p.name.lower(): (m.id, p.name) for m in storage_modules(vocab.plant)
+              for p in m.places[1:]}
+    for i, tok in enumerate(tokens):
+        nxt = tokens[i + 1] if i + 1 < len(tokens) else None
+        if tok.startswith(_PLACEHOLDER) and tok in workpieces:
+            out.ids.append((i, workpieces[tok]))
+            out.reserved.add(i)
+        elif tok[:1].isdigit() and nxt in UNITS and not (
+                nxt == "in" and i + 2 < len(tokens) and tokens[i + 2] in DETERMINERS):
+            dim, factor = UNITS[nxt]
+            near = tuple(stems[j] for j in [*range(max(0, i - 3), i), *range(i + 2, i + 5)]
+                         if j < len(tokens) and tokens[j] not in _PUNCT)
+            out.measures.append(Measure(i, float(tok), nxt, dim, factor, near))
+            out.reserved.update((i, i + 1))
+        elif tok in _SLOT_WORDS and nxt is not None:
+            if nxt in places:
+                out.slots.append((i, *places[nxt]))
+                out.reserved.update((i, i + 1))
+            elif re.fullmatch(r"[a-z]{0,2}\d+", nxt):
+                out.bad_slots.append((i, nxt))
+                out.reserved.update((i, i + 1))
+        elif tok in places and i > 0 and tokens[i - 1] in ("in", "into", "to", "at", "the") \
+                and i not in out.reserved:
+            out.slots.append((i, *places[tok]))
+            out.reserved.add(i)
+        elif tok[:1].isdigit() and i not in out.reserved:
+            out.numbers.append(i)
+        if stems[i] in vocab.module_stems and nxt in _MODULE_NOUNS:
+            before = [t for t in tokens[max(0, i - 3):i] if t not in DETERMINERS]
+            if not (before and before[-1] in _INSTRUMENT):
+                out.reserved.update((i, i + 1))  # "the painting module was loud": a module
+        if i > 0 and tokens[i - 1] in DETERMINERS and nxt in _STATEMENT_VERBS and (
+                i + 2 >= len(tokens) or number_value(tokens[i + 2]) is None) and any(
+                k == "skill" for k, _ in vocab.phrases.get((stems[i],), [])):
+            out.reserved.add(i)  # "the laser is broken": a statement about a module
+    return out
+
+
+def _count_noun(tokens: list[str], i: int, vocab: _Vocabulary,
+                found: dict[int, list[tuple[str, str]]]) -> str | None:
+    """What the number at ``i`` counts: ``"product"``, ``"feature"`` or ``None``."""
+    nxt = tokens[i + 1] if i + 1 < len(tokens) else None
+    if nxt in _COUNT_AFTER:
+        return "product"
+    shapes = {stem(s) for s in [*vocab.plant.shapes, *GENERIC_SHAPES]}
+    for j in range(i + 1, min(len(tokens), i + 6)):
+        tok = tokens[j]
+        if tok in _PUNCT or tok in ("and", "or", "with", "into", "in", "on", "for"):
+            return None
+        meanings = found.get(j, [])
+        if stem(tok) in shapes or tok in _PRODUCT_NOUNS:
+            return "product"
+        if any(k == "skill" for k, _ in meanings) and j == i + 1 \
+                and not tok.endswith(("ed", "ing")):
+            return "feature"  # "two holes", "3 logos", "1 hole"
+    return None
+
+
+def read_products(text: str, plant: PlantDescription,
+                  workpieces: dict[str, str] | None = None) -> list[TaskRequest]:
+    """Read a task into one request per product it names (see the module doc).
+
+    ``workpieces`` maps placeholder words (``wpref0``) that a caller put into the text in
+    place of stock ids to those ids, so that an id is read as the product it names.
+    """
     vocab = _vocabulary(plant)
     tokens = _split_re(tokenize(text), vocab)
-    returned_skills = vocab.returned_skills
-    returned = any(_returned_word(tokens, i) for i in range(len(tokens)))
-    # generic operations the twin has no word for ("weld", "3D print") reserve their words
     stems = [stem(t) if t not in _PUNCT else t for t in tokens]
-    reserved: set[int] = set()
+    details = _details(tokens, vocab, workpieces or {})
+    reserved: set[int] = set(details.reserved)
     operations: list[tuple[int, str]] = []
     for key in sorted(vocab.operations, key=len, reverse=True):
         for a, b in _find(stems, key):
@@ -377,8 +508,10 @@ def read_task(text: str, plant: PlantDescription) -> TaskRequest:
                 continue
             reserved.update(range(a, b))
             if not negated(tokens, a):
-                operations.append((a, " ".join(tokens[a:b])))
+                words = re.sub(r"(\d) (?=[a-z]\b)", r"\1", " ".join(tokens[a:b]))
+                operations.append((a, words))
     found = vocab.occurrences(tokens, reserved)
+    by_start = {occ.start: m for occ, m in found}
 
     def asks(occ: Occurrence, meanings: list[tuple[str, str]]) -> bool:
         return not occ.negated and any(k == "skill" and vocab.skills[v][1].kind == "process"
@@ -390,7 +523,7 @@ def read_task(text: str, plant: PlantDescription) -> TaskRequest:
                and any(asks(o, m) and _clause_of(parts, o.start) == n for o, m in found)),
               default=0)
 
-    def ignored(i: int, narrative_ok: bool) -> str | None:
+    def ignored(i: int, narrative_ok: bool = False) -> str | None:
         n = _clause_of(parts, i)
         if parts[n].background and not (narrative_ok and parts[n].narrative):
             return "background"
@@ -398,36 +531,140 @@ def read_task(text: str, plant: PlantDescription) -> TaskRequest:
             return "overridden by a later 'only'"
         return None
 
-    def collect(narrative_ok: bool) -> TaskRequest:
-        req = TaskRequest(text=text, returned=returned)
+    segments = _segments(tokens, found, details, ignored)
+    products: list[TaskRequest] = []
+    for lo, hi in segments:
+        ctx = _Collect(text, tokens, vocab, found, operations, parts, ignored, lo, hi)
+        req = ctx.collect(False)
+        if not req.asks_for_something and any(c.narrative for c in parts):
+            # "a steel sheet that was drilled and polished": a past form describing the product
+            described = ctx.collect(True)
+            if described.asks_for_something and described.material is not None:
+                req = described
+                req.notes.append("read the product from a clause in the past tense")
+        _place_details(req, tokens, vocab, details, by_start, ignored, lo, hi)
+        products.append(req)
+    _share_features(products)
+    if len(products) == 1 and products[0].material is None:
+        products[0].material = _fallback_material(found, vocab, ignored)
+        if products[0].material is not None:
+            products[0].notes.append(f"material {products[0].material} from a background "
+                                     "clause")
+    for (lo, hi), req in zip(segments, products, strict=True):
+        if req.material is None and req.workpiece is None:
+            req.unknown_material = _unknown_material(tokens[lo:hi], vocab)
+    return products
+
+
+def _fallback_material(found: list[tuple[Occurrence, list[tuple[str, str]]]],
+                       vocab: _Vocabulary, ignored: Any) -> str | None:
+    for occ, meanings in found:
+        mat = next((v for k, v in meanings if k == "material"), None)
+        if mat is not None and not occ.negated:
+            return mat
+    return None
+
+
+def _segments(tokens: list[str], found: list[tuple[Occurrence, list[tuple[str, str]]]],
+              details: _Details, ignored: Any) -> list[tuple[int, int]]:
+    """Token ranges, one per product: a new product begins at a material (or a stock id)
+    that follows a separator ("and", a comma) and an indefinite word ("and an aluminium
+    sheet"); "the steel sheet" again is the same product."""
+    anchors: list[tuple[int, int]] = []
+    for occ, meanings in found:
+        if any(k == "material" for k, _ in meanings) and not occ.negated \
+                and ignored(occ.start) is None:
+            anchors.append((occ.start, occ.end))
+    anchors.extend((i, i + 1) for i, _ in details.ids if ignored(i) is None)
+    anchors.sort()
+    starts = [0]
+    prev_end = anchors[0][1] if anchors else 0
+    for a, b in anchors[1:]:
+        between = tokens[prev_end:a]
+        before = [t for t in tokens[max(0, a - 3):a] if t not in _MODIFIERS or t in
+                  _INDEFINITE or t in NUMBER_WORDS]
+        indefinite = any(t in _INDEFINITE or number_value(t) is not None for t in before)
+        seps = [prev_end + k for k, t in enumerate(between) if t in _SEPARATORS]
+        if seps and indefinite:
+            starts.append(seps[-1])
+        prev_end = b
+    bounds = [*starts[1:], len(tokens)]
+    return list(zip(starts, bounds, strict=True))
+
+
+def _share_features(products: list[TaskRequest]) -> None:
+    """A product that names no feature takes those of its neighbour ("drill a steel sheet
+    and an aluminium sheet", "a steel and an aluminium sheet, both with a hole")."""
+    if len(products) < 2:
+        return
+    for i, req in enumerate(products):
+        if req.feature_groups or req.check_skills or req.unknown_operations:
+            continue
+        order = [*range(i - 1, -1, -1), *range(i + 1, len(products))]
+        donor = next((products[j] for j in order if products[j].feature_groups), None)
+        if donor is not None:
+            req.feature_groups = [list(g) for g in donor.feature_groups]
+            req.group_positions = list(donor.group_positions)
+            req.values = {k: list(v) for k, v in donor.values.items()}
+            req.measures = {k: list(v) for k, v in donor.measures.items()}
+            req.rework_groups = [list(g) for g in donor.rework_groups]
+            req.ship = req.ship or donor.ship
+            req.ship_skill = req.ship_skill or donor.ship_skill
+            req.notes.append("takes the features of the product next to it")
+
+
+class _Collect:
+    """Collects what the tokens ``[lo, hi)`` ask for (one product of the task)."""
+
+    def __init__(self, text: str, tokens: list[str], vocab: _Vocabulary,
+                 found: list[tuple[Occurrence, list[tuple[str, str]]]],
+                 operations: list[tuple[int, str]], parts: list[Clause], ignored: Any,
+                 lo: int, hi: int) -> None:
+        self.text, self.tokens, self.vocab = text, tokens, vocab
+        self.found = [(o, m) for o, m in found if lo <= o.start < hi]
+        self.operations = [(p, w) for p, w in operations if lo <= p < hi]
+        self.parts, self.ignored = parts, ignored
+        self.lo, self.hi = lo, hi
+
+    def collect(self, narrative_ok: bool) -> TaskRequest:  # noqa: C901 - one pass, in order
+        tokens, vocab = self.tokens, self.vocab
+        returned = any(_returned_word(tokens, i) for i in range(self.lo, self.hi))
+        req = TaskRequest(text=self.text, returned=returned)
         if returned:
             req.notes.append("the task refers to a returned product")
-        for pos, words in operations:
-            if ignored(pos, narrative_ok) is None:
+        for pos, words in self.operations:
+            if self.ignored(pos, narrative_ok) is None:
                 req.unknown_operations.append(words)
                 req.notes.append(f"{words!r} is an operation no skill of the plant names")
-        fallback_material: str | None = None
         last_verb: tuple[int, list[str]] | None = None  # end and options of the last mention
-        for occ, meanings in found:
+        mentions: list[tuple[int, str, list[str], int | None]] = []  # value words
+        value_groups: set[int] = set()
+        for occ, meanings in self.found:
             words = " ".join(tokens[occ.start:occ.end])
             kinds = {k for k, _ in meanings}
-            why = ignored(occ.start, narrative_ok)
+            why = self.ignored(occ.start, narrative_ok)
             if occ.negated:
                 req.notes.append(f"ignored negated {words!r}")
                 continue
-            if "material" in kinds:
-                mat = next(v for k, v in meanings if k == "material")
-                if why is not None:
-                    fallback_material = fallback_material or mat
-                elif req.material is None:
-                    req.material = mat
-                    req.notes.append(f"material {req.material} from {words!r}")
-            if "shape" in kinds and req.shape is None:
+            if "material" in kinds and why is None and req.material is None:
+                req.material = next(v for k, v in meanings if k == "material")
+                req.notes.append(f"material {req.material} from {words!r}")
+            if "shape" in kinds and req.shape is None and why is None:
                 req.shape = next(v for k, v in meanings if k == "shape")
             skill_ids = [v for k, v in meanings if k == "skill"]
             if why is not None:
                 if skill_ids:
                     req.notes.append(f"ignored {words!r} ({why})")
+                continue
+            if "value" in kinds:
+                options = [v for k, v in meanings if k in ("skill", "vskill")]
+                own = None
+                if skill_ids and skill_ids not in req.feature_groups:
+                    own = len(req.feature_groups)
+                    value_groups.add(own)
+                    req.feature_groups.append(skill_ids)
+                    req.group_positions.append(occ.start)
+                mentions.append((occ.start, tokens[occ.start], options, own))
                 continue
             process = [s for s in skill_ids if vocab.skills[s][1].kind == "process"]
             checks = [s for s in skill_ids if vocab.skills[s][1].kind == "check"]
@@ -441,39 +678,118 @@ def read_task(text: str, plant: PlantDescription) -> TaskRequest:
                 last_verb = (occ.end, process)
                 if process not in req.feature_groups:
                     req.feature_groups.append(process)
+                    req.group_positions.append(occ.start)
                     req.notes.append(f"{words!r} asks for one of {', '.join(process)}")
-                clause = parts[_clause_of(parts, occ.start)]
+                clause = self.parts[_clause_of(self.parts, occ.start)]
                 again = (occ.start > 0 and tokens[occ.start - 1] == "re") or "again" in tokens[
                     clause.start:clause.end]
                 if again and process not in req.rework_groups:
                     req.rework_groups.append(process)
                     req.notes.append(f"{words!r} is to be done again")
             elif checks:
-                if any(s in returned_skills for s in checks) and not (
+                if any(s in vocab.returned_skills for s in checks) and not (
                         occ.phrase == ("return",) and not _returned_word(tokens, occ.start)):
                     req.returned = True
                 for s in checks:
-                    if s not in returned_skills and s not in req.check_skills:
+                    if s not in vocab.returned_skills and s not in req.check_skills:
                         req.check_skills.append(s)
             if ships and not req.ship and _ships(tokens, occ, vocab):
                 req.ship = True
                 req.ship_skill = ships[0]
                 req.notes.append(f"{words!r} asks to ship the product ({ships[0]})")
-        if req.material is None and fallback_material is not None:
-            req.material = fallback_material
-            req.notes.append(f"material {req.material} from a background clause")
+        _attach_values(req, mentions, value_groups)
         return req
 
-    req = collect(False)
-    if not req.asks_for_something and any(c.narrative for c in parts):
-        # "a steel sheet that was drilled and polished": a past form describing the product
-        described = collect(True)
-        if described.asks_for_something and described.material is not None:
-            req = described
-            req.notes.append("read the product from a clause in the past tense")
-    if req.material is None:
-        req.unknown_material = _unknown_material(tokens, vocab)
-    return req
+
+def _attach_values(req: TaskRequest, mentions: list[tuple[int, str, list[str], int | None]],
+                   value_groups: set[int]) -> None:
+    """Give each value word ("red") to the nearest mention whose skills take it ("paint",
+    "logo"); a value with no such mention keeps the group it made ("a red sheet")."""
+    absorbed: set[int] = set()
+    for pos, word, options, own in mentions:
+        cands = [g for g, grp in enumerate(req.feature_groups)
+                 if g not in value_groups and set(grp) & set(options)]
+        if cands:
+            g = min(cands, key=lambda g: (abs(req.group_positions[g] - pos), g))
+            req.feature_groups[g] = [s for s in req.feature_groups[g] if s in options]
+            req.values.setdefault(g, []).append(word)
+            if own is not None:
+                absorbed.add(own)
+        elif own is not None:
+            req.values.setdefault(own, []).append(word)
+        else:
+            req.problems.append(("parameter", f"{word!r}: nothing the task asks for takes it "
+                                 "(it is a value of skill " + ", ".join(options) + ")"))
+    if absorbed:
+        keep = [g for g in range(len(req.feature_groups)) if g not in absorbed]
+        req.values = {keep.index(g): v for g, v in req.values.items() if g in keep}
+        req.feature_groups = [req.feature_groups[g] for g in keep]
+        req.group_positions = [req.group_positions[g] for g in keep]
+    groups: list[list[str]] = []
+    positions: list[int] = []
+    values: dict[int, list[str]] = {}
+    for g, grp in enumerate(req.feature_groups):  # restricted groups may now coincide
+        if grp not in groups:
+            groups.append(grp)
+            positions.append(req.group_positions[g])
+        values.setdefault(groups.index(grp), []).extend(req.values.get(g, []))
+    req.feature_groups, req.group_positions = groups, positions
+    req.values = {g: v for g, v in values.items() if v}
+
+
+def _place_details(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
+                   details: _Details, by_start: dict[int, list[tuple[str, str]]],
+                   ignored: Any, lo: int, hi: int) -> None:
+    """Quantities, measures, slots, stock ids and unplaced numbers of one product."""
+    inside = [i for i in range(lo, hi) if ignored(i) is None]
+    for pos, wp in details.ids:
+        if lo <= pos < hi and req.workpiece is None:
+            req.workpiece = wp
+    for pos, module, slot in details.slots:
+        if lo <= pos < hi:
+            req.slot = (module, slot)
+    for pos, name in details.bad_slots:
+        if lo <= pos < hi:
+            slots = ", ".join(p.name for m in storage_modules(vocab.plant) for p in m.places[1:])
+            req.problems.append(("stock", f"slot {name.upper()}: not a slot of this plant "
+                                 f"(slots: {slots})"))
+    for m in details.measures:
+        if not lo <= m.pos < hi or ignored(m.pos) is not None:
+            continue
+        cands = [g for g, grp in enumerate(req.feature_groups)
+                 if any(_takes(vocab, sid, m.dimension) for sid in grp)]
+        if cands:
+            g = min(cands, key=lambda g: (abs(req.group_positions[g] - m.pos), g))
+            req.measures.setdefault(g, []).append(m)
+        else:
+            req.problems.append(("parameter", f"{m.value:g} {m.unit}: nothing the task asks "
+                                 f"for takes a {m.dimension}"))
+    counted = False
+    for i in inside:
+        word = tokens[i]
+        value = number_value(word)
+        if value is None or i in details.reserved:
+            continue
+        if word in ("pair", "couple", "dozen") and not (i > 0 and tokens[i - 1] in ("a", "an")):
+            continue
+        what = _count_noun(tokens, i, vocab, by_start)
+        if what == "product" and not counted:
+            req.quantity, counted = int(value), True
+            if value != int(value) or value < 1:
+                req.problems.append(("parameter", f"{word!r}: a quantity is a whole number"))
+        elif what == "feature" and value > 1:
+            req.problems.append(("parameter", f"{word} {tokens[i + 1]}: this plant makes each "
+                                 "feature once per workpiece; order one per workpiece"))
+        elif what is None and word[:1].isdigit() and i in details.numbers:
+            req.problems.append(("parameter", f"{word!r}: a number without a unit; say what it "
+                                 "is (for example '8 mm hole' or 'two sheets')"))
+
+
+def _takes(vocab: _Vocabulary, skill_id: str, dimension: str) -> bool:
+    """Whether a skill's order parameters include one measured in ``dimension``."""
+    mod, skill = vocab.skills[skill_id]
+    return any((u := unit_of(p.unit)) is not None and u[0] == dimension
+               for p in order_parameters(mod, skill))
 
 
 def _object_of(tokens: list[str], verb_end: int, occ: Occurrence) -> bool:
@@ -509,9 +825,13 @@ def _unknown_material(tokens: list[str], vocab: _Vocabulary) -> str | None:
             continue
         if tok in GENERIC_MATERIALS or (tok.endswith("ium") and len(tok) > 5):
             return f"{tok} {nxt}" if nxt in MATERIAL_TAILS else tok
-        if (nxt is not None and stem(nxt) in shapes and tok.isalpha() and len(tok) >= 3
-                and tok not in _MODIFIERS and tok not in _DETERMINERS
-                and tok not in NEGATIONS and tok not in STOPWORDS
-                and not tok.endswith(("ed", "ing", "al", "ar", "ly"))):
+        plain = (tok.isalpha() and len(tok) >= 3 and tok not in _MODIFIERS
+                 and tok not in _DETERMINERS and tok not in NEGATIONS and tok not in STOPWORDS
+                 and not tok.endswith(("ed", "ing", "al", "ar", "ly")))
+        if nxt is not None and stem(nxt) in shapes and plain:
+            return tok
+        # "a sheet of beech", "a board made of oak"
+        if plain and i >= 2 and tokens[i - 1] in ("of", "from") and (
+                stem(tokens[i - 2]) in shapes or tokens[i - 2] == "made"):
             return tok
     return None

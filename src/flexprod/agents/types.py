@@ -10,6 +10,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from flexprod.model.order import Order, ProductOrder
+
 __all__ = ["FunctionalityCall", "OperatorPlan", "ProcessPlan", "SkillStep"]
 
 
@@ -45,6 +47,9 @@ class ProcessPlan(BaseModel):
     backend: str = "planner"
     first_round: Literal["planned", "refused", "unreadable"] | None = None
     first_round_steps: list[SkillStep] = Field(default_factory=list)
+    kind: str | None = None  # why it was refused (flexprod.model.order.REFUSAL_KINDS)
+    order: Order | None = None  # the order as understood (all its products)
+    product: ProductOrder | None = None  # the product line this workpiece belongs to
 
 
 class FunctionalityCall(BaseModel):

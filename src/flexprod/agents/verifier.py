@@ -23,23 +23,29 @@ from __future__ import annotations
 
 from typing import Any
 
-from flexprod.agents.operator_search import describe_goal, effect_calls, goal_test
-from flexprod.agents.planner import (
-    material_limit_reason,
-    rework_features,
-    rule_applies,
-    stock,
-    target_candidates,
+from flexprod.agents.operator_search import (
+    describe_goal,
+    effect_calls,
+    given_params,
+    goal_test,
 )
-from flexprod.agents.task import TaskRequest
+from flexprod.agents.planner import stock
 from flexprod.agents.types import FunctionalityCall, SkillStep
-from flexprod.errors import AgentError, ExpressionError, ParameterError, PlantError
+from flexprod.errors import AgentError, OrderError, ParameterError, PlantError
 from flexprod.model.description import PlantDescription, RuleSpec
+from flexprod.model.order import ProductOrder, resolve_destination
 from flexprod.model.semantics import (
     apply_call,
     failed_preconditions,
     skill_applicable,
     validate_params,
+)
+from flexprod.model.skills import (
+    destination_parameter,
+    material_limit_reason,
+    order_parameters,
+    rule_applies,
+    step_parameters,
 )
 from flexprod.model.state import PlantState, WorkpieceState
 from flexprod.twin.view import TwinPlant
@@ -60,7 +66,7 @@ def _features_text(features: set[str] | frozenset[str]) -> str:
 
 
 def verify_process(twin: TwinPlant, state: PlantState, steps: list[SkillStep], *,
-                   request: TaskRequest | None = None, minimal: int | None = None,
+                   product: ProductOrder | None = None, minimal: int | None = None,
                    deep: bool = False) -> list[str]:
     """The violations of a process plan (``[]`` if it is valid); see the module doc.
 
@@ -92,7 +98,7 @@ def verify_process(twin: TwinPlant, state: PlantState, steps: list[SkillStep], *
             continue
         kinds.append(skill.kind)
         try:
-            validate_params(skill, step.params, plant)
+            validate_params(step_parameters(mod, skill), step.params, plant)
         except ParameterError as exc:
             out.append(f"step {i} ({step.skill} on {step.module}): {exc}")
     if out:
@@ -111,8 +117,8 @@ def verify_process(twin: TwinPlant, state: PlantState, steps: list[SkillStep], *
     if home is None:
         where = f"{loc_ref.module}/{loc_ref.place}" if loc_ref else "nowhere"
         out.append(f"workpiece {initial.id} is not in stock in a storage (it is at {where})")
-    if request is not None:
-        out.extend(_fits_request(plant, initial, request))
+    if product is not None:
+        out.extend(_fits_product(initial, product))
     # -- rules on the shape of the plan
     for rule in _rule(plant, "starts_with"):
         if kinds[0] not in rule.params["kinds"]:
@@ -120,13 +126,14 @@ def verify_process(twin: TwinPlant, state: PlantState, steps: list[SkillStep], *
     for rule in _rule(plant, "ends_with"):
         if kinds[-1] not in rule.params["kinds"]:
             out.append(f"{_label(rule)}: the plan ends with {steps[-1].skill}")
-    if request is not None:
-        if request.ship and kinds[-1] != "ship":
+    if product is not None:
+        if product.ships and kinds[-1] != "ship":
             out.append("the task asks to send the product out, but the plan does not end by "
                        "leaving the production area")
-        if not request.ship and kinds[-1] == "ship":
+        if not product.ships and kinds[-1] == "ship":
             out.append("the plan ships the product out, but the task does not ask for that")
-    out.extend(_walk(twin, state, steps, kinds, initial, request))
+        out.extend(_honours(plant, steps, kinds, product))
+    out.extend(_walk(twin, state, steps, kinds, initial, product))
     if not out and minimal is not None and len(steps) > minimal:
         label = "; ".join(_label(r) for r in _rule(plant, "only_necessary")) or "only necessary"
         out.append(f"{label}: the plan has {len(steps)} steps, but the task needs only "
@@ -153,24 +160,77 @@ def _realisable(twin: TwinPlant, state: PlantState, steps: list[SkillStep]) -> l
     return []
 
 
-def _fits_request(plant: PlantDescription, wp: WorkpieceState, req: TaskRequest) -> list[str]:
+def _fits_product(wp: WorkpieceState, product: ProductOrder) -> list[str]:
     out = []
-    for op in dict.fromkeys(req.unknown_operations):
-        out.append(f"the task asks for {op!r}, which no skill of this plant does")
-    if req.material is None and req.unknown_material is not None:
-        out.append(f"the task asks for {req.unknown_material}, which is not a material of this "
-                   f"plant (materials: {', '.join(plant.material_names)})")
-    if req.material is not None and wp.material != req.material:
-        out.append(f"the task asks for {req.material}, but workpiece {wp.id} is {wp.material}")
-    if req.returned and not wp.returned:
+    if product.workpiece is not None and wp.id != product.workpiece:
+        out.append(f"the order names workpiece {product.workpiece}, but the plan uses {wp.id}")
+    if product.material is not None and wp.material != product.material:
+        out.append(f"the task asks for {product.material}, but workpiece {wp.id} is "
+                   f"{wp.material}")
+    if product.shape is not None and wp.shape != product.shape:
+        out.append(f"the task asks for a {product.shape}, but workpiece {wp.id} is a "
+                   f"{wp.shape}")
+    if product.returned and not wp.returned:
         out.append(f"the task is about a returned product, but workpiece {wp.id} is not one")
-    if not req.returned and wp.returned:
-        out.append(f"workpiece {wp.id} is a returned product; the task asks for new material")
+    if not product.returned and product.workpiece is None:
+        if wp.returned:
+            out.append(f"workpiece {wp.id} is a returned product; the task asks for new "
+                       "material")
+        elif wp.features:
+            out.append(f"workpiece {wp.id} is already processed ({', '.join(wp.features)}); "
+                       "a new product is made from raw stock")
     return out
 
 
+def _honours(plant: PlantDescription, steps: list[SkillStep], kinds: list[str | None],
+             product: ProductOrder) -> list[str]:
+    """Every parameter of the order is carried by the step that makes its feature, and the
+    product is stored where the order says."""
+    out = []
+    for feature, params in product.features.items():
+        for name, value in params.items():
+            carriers = [(i, s) for i, (s, k) in enumerate(zip(steps, kinds, strict=True),
+                                                          start=1)
+                        if k == "process" and _adds(plant, s, feature)
+                        and name in _order_names(plant, s)]
+            for i, step in carriers:
+                if step.params.get(name) != value:
+                    got = step.params.get(name)
+                    out.append(f"step {i} ({step.skill} on {step.module}): the order asks for "
+                               f"{feature} with {name} {value}, the step carries "
+                               + (f"{name} {got}" if got is not None else f"no {name}"))
+    try:
+        module, slot = resolve_destination(plant, product.destination)
+    except OrderError as exc:
+        return [*out, str(exc)]
+    if kinds and kinds[-1] == "store":
+        last = steps[-1]
+        if product.destination is not None and last.module != module:
+            out.append(f"the order asks for the product in {module}, the plan stores it in "
+                       f"{last.module}")
+        mod = plant.module(last.module)
+        skill = mod.skill(last.skill) if mod else None
+        dest = destination_parameter(mod, skill) if mod and skill else None
+        if slot is not None and (dest is None or last.params.get(dest.name) != slot):
+            out.append(f"the order asks for slot {slot}, the store step does not put the "
+                       "product there")
+    return out
+
+
+def _adds(plant: PlantDescription, step: SkillStep, feature: str) -> bool:
+    mod = plant.module(step.module)
+    skill = mod.skill(step.skill) if mod else None
+    return skill is not None and feature in skill.adds_features
+
+
+def _order_names(plant: PlantDescription, step: SkillStep) -> set[str]:
+    mod = plant.module(step.module)
+    skill = mod.skill(step.skill) if mod else None
+    return {p.name for p in order_parameters(mod, skill)} if mod and skill else set()
+
+
 def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: list[str | None],
-          initial: WorkpieceState, req: TaskRequest | None) -> list[str]:
+          initial: WorkpieceState, req: ProductOrder | None) -> list[str]:
     """Follow the workpiece step by step and check location, rules and limits."""
     plant = twin.description
     out: list[str] = []
@@ -179,9 +239,9 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
     features, checks = set(initial.features), set(initial.checks)
     fresh: set[str] = set()
     processed = False
-    rework = set(rework_features(plant, req, frozenset(initial.features))) if req else set()
+    rework = set(req.rework) & set(initial.features) if req else set()
     redone: set[str] = set()
-    before = [r for r in _rule(plant, "check_before_processing") if _when(r, initial)]
+    before = [r for r in _rule(plant, "check_before_processing") if rule_applies(r, initial)]
     after = _rule(plant, "check_after_processing")
     orders = _rule(plant, "order")
     r2 = _rule(plant, "transport_between_modules")
@@ -260,8 +320,7 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
                 wanted = {str(r.params["check"]) for r in after} | {
                     str(r.params["check"]) for r in before}
                 if req is not None:
-                    wanted |= {c for sid in req.check_skills
-                               for m in plant.modules if (s := m.skill(sid)) for c in s.adds_checks}
+                    wanted |= set(req.checks)
                 if adds <= checks and adds <= fresh:
                     out.append(f"{tag}: adds nothing: the check was already passed")
                 elif not adds & wanted and not (processed and adds & {
@@ -278,28 +337,17 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
                 out.append(f"{_label(rule)}: the workpiece does not pass {check} after its last "
                            "processing step")
     if req is not None:
-        cands = target_candidates(plant, req, frozenset(initial.features))
-        if cands and frozenset(features) not in cands:
-            want = " or ".join(_features_text(c) for c in cands if len(c) == len(cands[0]))
+        want = set(initial.features) | set(req.features)
+        if features != want:
             out.append(f"the product would be {_features_text(features)}, but the task asks "
-                       f"for {want}")
+                       f"for {_features_text(want)}")
         if rework - redone:
             out.append(f"the task asks to do {_features_text(rework - redone)} again, which "
                        "the plan does not")
-        for sid in req.check_skills:
-            for m in plant.modules:
-                s = m.skill(sid)
-                if s is not None and not set(s.adds_checks) <= checks:
-                    out.append(f"the task asks for {s.name} ({sid}), which the plan lacks")
-                    break
+        for check in req.checks:
+            if check not in checks:
+                out.append(f"the task asks for the check {check}, which the plan lacks")
     return out
-
-
-def _when(rule: RuleSpec, wp: WorkpieceState) -> bool:
-    try:
-        return rule_applies(rule, wp)
-    except ExpressionError:
-        return True
 
 
 def verify_operator(twin: TwinPlant, state: PlantState, step: SkillStep,
@@ -362,6 +410,14 @@ def verify_operator(twin: TwinPlant, state: PlantState, step: SkillStep,
         except PlantError as exc:
             return out + [f"{tag}: {exc}"]
     must = effect_calls(plant, state, step)
+    for name, value in given_params(plant, step).items():
+        passed = [c for c in calls if name in c.params]
+        if not any(c.params[name] == value for c in passed):
+            got = ", ".join(f"call {c.step} ({c.action}) passes {c.params[name]}"
+                            for c in passed) or "no call passes it"
+            out.append(f"the step asks for {name} {value}: {got}")
+    if out:
+        return out
     if not goal(cur):
         out.append(f"after the last call the skill is not done: {describe_goal(plant, step)} "
                    "does not hold")

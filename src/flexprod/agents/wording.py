@@ -17,6 +17,7 @@ from dataclasses import dataclass
 __all__ = [
     "CLAUSE_BREAKS",
     "DETERMINERS",
+    "GENERIC_COLOURS",
     "GENERIC_MATERIALS",
     "GENERIC_OPERATIONS",
     "GENERIC_SHAPES",
@@ -24,8 +25,14 @@ __all__ = [
     "NEGATIONS",
     "PUNCT",
     "STOPWORDS",
+    "NUMBER_WORDS",
+    "UNITS",
+    "URL_PATTERN",
     "Clause",
     "clauses",
+    "foreign_language",
+    "number_value",
+    "unit_of",
     "negated",
     "phrase",
     "stem",
@@ -33,7 +40,9 @@ __all__ = [
 ]
 
 _URL = re.compile(r"\b[a-z][a-z0-9+.-]*://\S+", re.IGNORECASE)
-_TOKEN = re.compile(r"[a-z0-9]+|[.,;:!?()]")
+#: what a URL in a task looks like (removed before reading)
+URL_PATTERN = _URL
+_TOKEN = re.compile(r"\d+(?:\.\d+)?|[a-z0-9]+|[.,;:!?()%]")
 PUNCT = frozenset(".,;:!?()")
 
 #: words that negate what follows them within a clause
@@ -137,7 +146,8 @@ def stem(word: str) -> str:
 
 def tokenize(text: str) -> list[str]:
     """Lower-case words and clause punctuation, URLs removed."""
-    return _TOKEN.findall(_URL.sub(" ", text.lower()))
+    low = _URL.sub(" ", text.lower()).replace("µ", "u").replace("μ", "u")
+    return _TOKEN.findall(low)
 
 
 def phrase(text: str) -> tuple[str, ...]:
@@ -221,3 +231,97 @@ def clauses(tokens: list[str], mentions: set[int] | frozenset[int] = frozenset()
         why = _background(words)
         out.append(Clause(s, e, why is not None, why == "past", _is_exclusive(words, local)))
     return out
+
+
+#: number words a customer writes for a count ("two sheets", "a dozen")
+NUMBER_WORDS: dict[str, int] = {
+    "one": 1, "two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7, "eight": 8,
+    "nine": 9, "ten": 10, "eleven": 11, "twelve": 12, "dozen": 12, "pair": 2, "couple": 2,
+    "both": 2,
+}
+
+#: unit words -> (dimension, factor to the dimension's base: mm, s, 1/min, %)
+UNITS: dict[str, tuple[str, float]] = {
+    "mm": ("length", 1.0), "millimeter": ("length", 1.0), "millimetre": ("length", 1.0),
+    "millimeters": ("length", 1.0), "millimetres": ("length", 1.0),
+    "cm": ("length", 10.0), "centimeter": ("length", 10.0), "centimetre": ("length", 10.0),
+    "centimeters": ("length", 10.0), "centimetres": ("length", 10.0),
+    "m": ("length", 1000.0), "meter": ("length", 1000.0), "metre": ("length", 1000.0),
+    "meters": ("length", 1000.0), "metres": ("length", 1000.0),
+    "in": ("length", 25.4), "inch": ("length", 25.4), "inches": ("length", 25.4),
+    "um": ("length", 0.001), "micron": ("length", 0.001), "microns": ("length", 0.001),
+    "micrometer": ("length", 0.001), "micrometre": ("length", 0.001),
+    "micrometers": ("length", 0.001), "micrometres": ("length", 0.001),
+    "s": ("time", 1.0), "sec": ("time", 1.0), "secs": ("time", 1.0), "second": ("time", 1.0),
+    "seconds": ("time", 1.0), "min": ("time", 60.0), "mins": ("time", 60.0),
+    "minute": ("time", 60.0), "minutes": ("time", 60.0), "h": ("time", 3600.0),
+    "hour": ("time", 3600.0), "hours": ("time", 3600.0),
+    "rpm": ("rate", 1.0), "%": ("ratio", 1.0), "percent": ("ratio", 1.0),
+    "pct": ("ratio", 1.0),
+}
+#: how the twin writes a parameter's unit -> (dimension, factor)
+_PARAM_UNITS: dict[str, tuple[str, float]] = {
+    "mm": ("length", 1.0), "cm": ("length", 10.0), "m": ("length", 1000.0),
+    "um": ("length", 0.001), "µm": ("length", 0.001), "in": ("length", 25.4),
+    "s": ("time", 1.0), "min": ("time", 60.0), "h": ("time", 3600.0),
+    "1/min": ("rate", 1.0), "rpm": ("rate", 1.0), "%": ("ratio", 1.0),
+}
+
+
+def unit_of(unit: str | None) -> tuple[str, float] | None:
+    """The dimension and factor of a parameter's unit as the twin writes it (``None``: no
+    unit this reader can convert to)."""
+    if unit is None:
+        return None
+    return _PARAM_UNITS.get(unit.strip().lower())
+
+
+def number_value(token: str) -> float | None:
+    """``"8"`` → 8, ``"2.5"`` → 2.5, ``"two"`` → 2; ``None`` for anything else."""
+    if token in NUMBER_WORDS:
+        return float(NUMBER_WORDS[token])
+    try:
+        return float(token) if token[:1].isdigit() else None
+    except ValueError:
+        return None
+
+
+#: common colour words, to refuse one the twin's colour parameters do not offer
+GENERIC_COLOURS = frozenset({
+    "red", "blue", "green", "yellow", "black", "white", "grey", "gray", "orange", "purple",
+    "violet", "pink", "brown", "cyan", "magenta", "turquoise", "beige", "navy", "maroon",
+    "crimson", "teal", "olive", "lime", "indigo",
+})
+
+#: frequent function words of languages customers write in, to say which one a task is in
+_LANGUAGE_WORDS: dict[str, frozenset[str]] = {
+    "English": frozenset({"the", "a", "an", "and", "with", "of", "to", "in", "into", "on",
+                          "it", "please", "is", "for", "from", "make", "produce", "sheet"}),
+    "German": frozenset({"ein", "eine", "einen", "einem", "einer", "der", "die", "das", "und",
+                         "mit", "bitte", "ist", "auf", "aus", "den", "dem", "ich", "wir",
+                         "loch", "bohre", "bohren", "fertige", "herstellen", "stahl"}),
+    "French": frozenset({"le", "la", "les", "une", "des", "et", "avec", "dans", "pour",
+                         "sur", "est", "trou", "percer", "fabriquer", "plaque", "acier"}),
+    "Spanish": frozenset({"el", "los", "las", "una", "unos", "y", "con", "por", "favor",
+                          "para", "es", "agujero", "chapa", "acero", "hacer", "taladrar"}),
+    "Italian": frozenset({"il", "lo", "gli", "uno", "di", "che", "con", "per", "foro",
+                          "lamiera", "acciaio", "fare", "forare"}),
+    "Dutch": frozenset({"een", "het", "en", "met", "van", "voor", "gat", "plaat", "staal",
+                        "boor", "maken"}),
+}
+
+
+def foreign_language(text: str) -> str | None:
+    """The language a task seems to be written in when it is not English, else ``None``."""
+    letters = [c for c in text if c.isalpha()]
+    if letters and sum(1 for c in letters if c.isascii() or c in "äöüßéèêàçñíóúâîôû") \
+            < len(letters) / 2:
+        return "a language other than English (a script the built-in reader does not read)"
+    words = re.findall(r"[a-zäöüßéèêàçñíóúâîôû]+", text.lower())
+    counts = {lang: sum(1 for w in words if w in vocab) for lang, vocab in
+              _LANGUAGE_WORDS.items()}
+    english = counts.pop("English")
+    lang, best = max(counts.items(), key=lambda kv: kv[1])
+    if best >= 2 and best > english:
+        return lang
+    return None

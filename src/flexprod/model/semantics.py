@@ -32,6 +32,7 @@ __all__ = [
     "CallResult",
     "apply_call",
     "call_duration",
+    "coerce_value",
     "failed_preconditions",
     "handover_ready",
     "initial_state",
@@ -83,7 +84,8 @@ def _finite(value: int | float) -> bool:
         return False
 
 
-def _coerce(par: ParameterSpec, value: Any, plant: PlantDescription) -> Any:
+def coerce_value(par: ParameterSpec, value: Any, plant: PlantDescription) -> Any:
+    """A value in the parameter's type; :class:`ParameterError` naming what it allows."""
     def bad(msg: str, allowed: Any = None) -> ParameterError:
         return ParameterError(f"parameter {par.name!r}: {msg}", parameter=par.name,
                               allowed=allowed)
@@ -120,11 +122,12 @@ def _coerce(par: ParameterSpec, value: Any, plant: PlantDescription) -> Any:
     return value
 
 
-def validate_params(func: FunctionalitySpec | SkillSpec, params: dict[str, Any] | None,
-                    plant: PlantDescription) -> dict[str, Any]:
+def validate_params(func: FunctionalitySpec | SkillSpec | list[ParameterSpec],
+                    params: dict[str, Any] | None, plant: PlantDescription) -> dict[str, Any]:
     """Check names, types and ranges; fill defaults. Raise :class:`ParameterError`."""
     params = dict(params or {})
-    known = {p.name: p for p in func.parameters}
+    specs = func if isinstance(func, list) else func.parameters
+    known = {p.name: p for p in specs}
     for key in params:
         if key not in known:
             raise ParameterError(
@@ -142,7 +145,7 @@ def validate_params(func: FunctionalitySpec | SkillSpec, params: dict[str, Any] 
                                      allowed=par.enum)
             out[name] = None
             continue
-        out[name] = _coerce(par, params[name], plant)
+        out[name] = coerce_value(par, params[name], plant)
     return out
 
 

@@ -1,0 +1,351 @@
+"""Understanding: a task in words → an :class:`~flexprod.model.order.Order`, or a refusal.
+
+Every way into the plant ends in the same order: JSON checked by
+:func:`understand_order`, text read by an :class:`OrderReader`. The built-in reader
+(:class:`KeywordReader`) reads with the twin's words (:mod:`flexprod.agents.task`) and then
+decides what the words leave open, from the twin too: which of several skills a word means
+("a logo": painted or engraved) by the shortest plan the material allows; which parameter a
+value or a number belongs to ("red" is a value of ``select_color.color``; "8 mm" next to
+"hole" is the first length parameter of drilling, ``diameter_mm``, unless a word names
+another: "5 mm deep" is ``depth_mm``); units are converted to the parameter's unit.
+
+What it cannot place it refuses, naming the detail: a material word the twin has no synonym
+for, a colour the twin does not have, a bare number, a stock id or a slot the plant does not
+have, a task in a language it does not read. An LLM reader (the LLM issue) plugs in behind
+the same :class:`OrderReader` protocol.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from flexprod.agents.planner import best_target, stock
+from flexprod.agents.task import Measure, TaskRequest, read_products
+from flexprod.agents.wording import (
+    GENERIC_COLOURS,
+    URL_PATTERN,
+    foreign_language,
+    stem,
+    tokenize,
+    unit_of,
+)
+from flexprod.errors import OrderError
+from flexprod.model.description import ModuleSpec, ParameterSpec, PlantDescription, SkillSpec
+from flexprod.model.order import Order, ProductOrder, check_order
+from flexprod.model.skills import order_parameters, storage_modules
+from flexprod.model.state import OUTSIDE, PlantState, WorkpieceState
+from flexprod.twin.view import TwinPlant
+
+__all__ = ["KeywordReader", "OrderReader", "Understanding", "understand", "understand_order"]
+
+_ID_SHAPE = re.compile(r"(?<![A-Za-z0-9_-])[A-Za-z]+(?:[-_][A-Za-z0-9]+)*[-_]\d+(?![A-Za-z0-9_-])")
+#: words that name a dimension of a parameter ("5 mm deep" is a depth)
+_DIMENSION_WORDS = {"deep": "depth", "wide": "width", "thick": "thick", "long": "length",
+                    "high": "height", "tall": "height", "across": "diamet", "fast": "speed",
+                    "strong": "power", "dry": "dry", "drying": "dry"}
+
+
+@dataclass
+class Understanding:
+    """The order read from a task, or why there is none (``kind`` as in the order model)."""
+
+    task: str
+    order: Order | None = None
+    reason: str | None = None
+    kind: str | None = None
+    reader: str = "built-in reader"
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def understood(self) -> bool:
+        return self.order is not None
+
+
+class OrderReader(Protocol):
+    """Reads a task text into an order (built in: :class:`KeywordReader`; an LLM: later)."""
+
+    name: str
+
+    def read(self, text: str, twin: TwinPlant, state: PlantState) -> Understanding: ...
+
+
+def understand(text: str, twin: TwinPlant, state: PlantState,
+               reader: OrderReader | None = None) -> Understanding:
+    """The order a task means, read by ``reader`` (default: the built-in reader)."""
+    return (reader or KeywordReader()).read(text, twin, state)
+
+
+def understand_order(order: Order, twin: TwinPlant, task: str | None = None) -> Understanding:
+    """An order given as data, checked against the twin (the same checks as a read one)."""
+    text = task or order.task or "(an order given as JSON)"
+    try:
+        checked = check_order(order, twin.description)
+    except OrderError as exc:
+        return Understanding(text, reason=str(exc), kind=exc.kind, reader="json")
+    return Understanding(text, order=checked.model_copy(update={"task": order.task or task}),
+                         reader="json")
+
+
+class KeywordReader:
+    """The built-in reader: English, the twin's words, no model (see the module doc)."""
+
+    name = "built-in reader"
+
+    def read(self, text: str, twin: TwinPlant, state: PlantState) -> Understanding:
+        plant = twin.description
+        lang = foreign_language(text)
+        if lang is not None:
+            return self._refuse(text, f"the task seems to be in {lang}: the built-in planner "
+                                "reads English; an LLM backend (--agent openai:MODEL) reads "
+                                "other languages", "language")
+        masked, ids, unknown = _mask_ids(text, state, plant)
+        if unknown:
+            held = ", ".join(sorted(w.id for w, _ in stock(plant, state))) or "none"
+            return self._refuse(text, f"{unknown}: no such workpiece in the plant (in stock: "
+                                f"{held})", "stock")
+        colour = _unknown_colour(text, plant)
+        if colour is not None:
+            return self._refuse(text, colour, "parameter")
+        products: list[ProductOrder] = []
+        notes: list[str] = []
+        for req in read_products(masked, plant, ids):
+            notes.extend(req.notes)
+            try:
+                products.append(_product(req, plant, state))
+            except OrderError as exc:
+                return self._refuse(text, str(exc), exc.kind, notes)
+        try:
+            order = check_order(Order(products=products, task=text), plant)
+        except OrderError as exc:
+            return self._refuse(text, str(exc), exc.kind, notes)
+        return Understanding(text, order=order, reader=self.name, notes=notes)
+
+    def _refuse(self, text: str, reason: str, kind: str,
+                notes: list[str] | None = None) -> Understanding:
+        return Understanding(text, reason=reason, kind=kind, reader=self.name,
+                             notes=notes or [])
+
+
+def _mask_ids(text: str, state: PlantState, plant: PlantDescription
+              ) -> tuple[str, dict[str, str], str | None]:
+    """Stock ids in the text replaced by placeholder words; the first unknown id-like word
+    (URLs are removed first: a task never brings a URL into a plan)."""
+    ids: dict[str, str] = {}
+    out = URL_PATTERN.sub(" ", text)
+    for n, wp in enumerate(sorted(state.workpieces, key=len, reverse=True)):
+        pattern = re.compile(r"(?<![A-Za-z0-9_-])" + re.escape(wp) + r"(?![A-Za-z0-9_-])",
+                             re.IGNORECASE)
+        if pattern.search(out):
+            word = f"wpref{n}"
+            ids[word] = wp
+            out = pattern.sub(f" {word} ", out)
+    names = {m.id.lower() for m in plant.modules} | {
+        c.id.lower() for m in plant.modules for c in m.components}
+    unknown = next((m.group(0) for m in _ID_SHAPE.finditer(out)
+                    if m.group(0).lower() not in names), None)
+    return out, ids, unknown
+
+
+def _unknown_colour(text: str, plant: PlantDescription) -> str | None:
+    """A common colour word the twin's colour parameters do not offer ("purple")."""
+    colour_params = [(m, p) for m in plant.modules for s in m.skills
+                     for p in order_parameters(m, s)
+                     if p.enum and len(set(p.enum) & GENERIC_COLOURS) >= 2]
+    if not colour_params:
+        return None
+    offered = {v for _, p in colour_params for v in p.enum or []}
+    for tok in tokenize(text):
+        if tok in GENERIC_COLOURS and tok not in offered:
+            mod, par = colour_params[0]
+            return (f"{tok}: the {mod.name} has the colours "
+                    f"{', '.join(par.enum or [])}")
+    return None
+
+
+def _virtual(plant: PlantDescription, req: TaskRequest, state: PlantState,
+             material: str) -> tuple[WorkpieceState, ModuleSpec] | None:
+    """A workpiece to decide the reading on: the named one, a returned one, or a raw one."""
+    items = stock(plant, state)
+    if req.workpiece is not None:
+        return next(((w, m) for w, m in items if w.id == req.workpiece), None)
+    if req.returned:
+        found = [(w, m) for w, m in items if w.returned and w.material == material]
+        if found:
+            return found[0]
+    stores = storage_modules(plant) or [m for m in plant.modules
+                                        if any(s.kind == "retrieve" for s in m.skills)]
+    if not stores:
+        return None
+    return WorkpieceState("(raw)", material, req.shape or plant.shapes[0],
+                          returned=req.returned), stores[0]
+
+
+def _material(req: TaskRequest, plant: PlantDescription, state: PlantState) -> str | None:
+    if req.workpiece is not None:
+        wp = state.workpieces[req.workpiece]
+        if req.material is not None and req.material != wp.material:
+            raise OrderError(f"{wp.id} is {wp.material}, the task asks for {req.material}",
+                             kind="material")
+        return wp.material
+    if req.material is None and req.unknown_material is not None:
+        raise OrderError(f"{req.unknown_material} is not a material of this plant (it has "
+                         f"{', '.join(plant.material_names)})", kind="material")
+    return req.material
+
+
+def _product(req: TaskRequest, plant: PlantDescription, state: PlantState) -> ProductOrder:
+    """One product line from one reading (see the module doc)."""
+    if req.problems:
+        kind, reason = req.problems[0]
+        raise OrderError(reason, kind=kind)
+    if req.unknown_operations:
+        ops = ", ".join(repr(o) for o in dict.fromkeys(req.unknown_operations))
+        names = sorted({s.name for m in plant.modules for s in m.skills if s.kind == "process"})
+        raise OrderError(f"the task asks for {ops}, which no skill of this plant does (its "
+                         "processing skills: " + ", ".join(names) + ")", kind="operation")
+    material = _material(req, plant, state)
+    if not req.asks_for_something:
+        names = sorted({s.name for m in plant.modules for s in m.skills if s.kind == "process"})
+        raise OrderError("the task asks for nothing this plant can do (its processing "
+                         "skills: " + ", ".join(names) + ")", kind="nothing")
+    chosen, base = _chosen_skills(req, plant, state, material)
+    features: dict[str, dict[str, str | int | float | bool]] = {}
+    for g, sid in chosen.items():
+        mod, skill = _skill(plant, sid)
+        for feature in skill.adds_features:
+            params = features.setdefault(feature, {})
+            for word in req.values.get(g, []):
+                _put(params, feature, *_value_param(mod, skill, word))
+            for m in req.measures.get(g, []):
+                _put(params, feature, *_measure_param(mod, skill, m))
+    rework: list[str] = []
+    for group in req.rework_groups:
+        for sid in group:
+            feats = _skill(plant, sid)[1].adds_features
+            if feats:
+                rework.extend(f for f in feats if f not in rework)
+                break
+    checks = [c for sid in req.check_skills for c in _skill(plant, sid)[1].adds_checks]
+    if req.feature_groups and not features and not rework and not checks and not req.ship:
+        has = ", ".join(sorted(base.features)) or "no features"
+        raise OrderError(f"nothing to do: {base.id} already has what the task asks for "
+                         f"({has}); say what is to be done again (for example \"polish it "
+                         "again\")", kind="nothing")
+    destination = OUTSIDE if req.ship else (f"{req.slot[0]}/{req.slot[1]}" if req.slot
+                                            else None)
+    shape = _stock_shape(req, plant, state, material)
+    return ProductOrder(quantity=req.quantity, material=material, shape=shape,
+                        workpiece=req.workpiece, returned=req.returned, features=features,
+                        rework=rework, checks=checks, destination=destination)
+
+
+def _stock_shape(req: TaskRequest, plant: PlantDescription, state: PlantState,
+                 material: str | None) -> str | None:
+    """The shape the stock piece must have: a shape word of the task, when the plant keeps
+    such pieces; otherwise the word names the product's form ("a wooden board" made from a
+    sheet, "a nameplate" milled from one) and every shape of the material will do."""
+    if req.shape is None or req.workpiece is not None or _is_feature_word(req.shape, plant):
+        return None
+    kept = {w.shape for w, _ in stock(plant, state)
+            if (material is None or w.material == material) and w.returned == req.returned}
+    if req.shape in kept:
+        return req.shape
+    req.notes.append(f"{req.shape!r} read as the product's form (no such stock piece)")
+    return None
+
+
+def _is_feature_word(shape: str | None, plant: PlantDescription) -> bool:
+    """A shape word that is also a skill's keyword ("nameplate" is milled, not stocked)."""
+    if shape is None:
+        return False
+    return any(shape in s.keywords for m in plant.modules for s in m.skills)
+
+
+def _skill(plant: PlantDescription, sid: str) -> tuple[ModuleSpec, SkillSpec]:
+    found = plant.skill(sid)
+    if found is None:  # pragma: no cover - the reader only yields the twin's skills
+        raise OrderError(f"no skill {sid}", kind="operation")
+    return found
+
+
+def _chosen_skills(req: TaskRequest, plant: PlantDescription, state: PlantState,
+                   material: str | None) -> tuple[dict[int, str], WorkpieceState]:
+    """For each mention (group index), the skill that makes what it asks for; and the
+    workpiece the choice was made on."""
+    materials = [material] if material is not None else plant.material_names
+    target: frozenset[str] | None = None
+    reasons: list[str] = []
+    existing: frozenset[str] = frozenset()
+    piece: WorkpieceState | None = None
+    for mat in materials:
+        base = _virtual(plant, req, state, mat)
+        if base is None:
+            continue
+        wp, home = base
+        target, why = best_target(plant, req, wp, home, state)
+        if target is not None:
+            existing, piece = frozenset(wp.features), wp
+            break
+        reasons.extend(why)
+    if target is None or piece is None:
+        reason = reasons[0] if reasons else "no valid plan under the process rules"
+        kind = "material" if " is not possible for " in reason else "rules"
+        raise OrderError(reason, kind=kind)
+    chosen: dict[int, str] = {}
+    for g, group in enumerate(req.feature_groups):
+        for sid in group:
+            feats = set(_skill(plant, sid)[1].adds_features)
+            if feats and feats <= target and (not feats <= existing
+                                              or g in _rework_indexes(req)):
+                chosen[g] = sid
+                break
+    return chosen, piece
+
+
+def _rework_indexes(req: TaskRequest) -> set[int]:
+    return {g for g, grp in enumerate(req.feature_groups) if grp in req.rework_groups}
+
+
+def _put(params: dict[str, str | int | float | bool], feature: str, name: str,
+         value: str | int | float) -> None:
+    if name in params and params[name] != value:
+        raise OrderError(f"{feature}: two values for {name} ({params[name]}, {value}); "
+                         "say which one", kind="parameter")
+    params[name] = value
+
+
+def _value_param(mod: ModuleSpec, skill: SkillSpec, word: str) -> tuple[str, str]:
+    for par in order_parameters(mod, skill):
+        for value in par.enum or []:
+            if stem(str(value)) == stem(word):
+                return par.name, str(value)
+    raise OrderError(f"{word!r}: the {mod.name} takes no such value", kind="parameter")
+
+
+def _param_words(par: ParameterSpec) -> set[str]:
+    words = [w for w in par.name.split("_") if w != (par.unit or "").lower()]
+    return {stem(w) for w in [*words, *tokenize(par.description)] if len(w) > 2}
+
+
+def _measure_param(mod: ModuleSpec, skill: SkillSpec, m: Measure) -> tuple[str, int | float]:
+    """The parameter a number with a unit sets, and its value in the parameter's unit."""
+    pars = [p for p in order_parameters(mod, skill)
+            if (u := unit_of(p.unit)) is not None and u[0] == m.dimension]
+    if not pars:
+        raise OrderError(f"{m.value:g} {m.unit}: the {mod.name} takes no {m.dimension}",
+                         kind="parameter")
+    hints = {_DIMENSION_WORDS.get(w, w) for w in m.near}
+    named = [p for p in pars if _param_words(p) & hints and not (
+        _param_words(p) & hints <= {stem(w) for w in _COMMON_NOUNS})]
+    par = named[0] if named else pars[0]
+    factor = unit_of(par.unit)[1]  # type: ignore[index]
+    value = round(m.value * m.factor / factor, 6)
+    if par.type == "int" and float(value).is_integer():
+        return par.name, int(value)
+    return par.name, value
+
+
+#: words in parameter descriptions that name the workpiece, not a dimension
+_COMMON_NOUNS = ("hole", "workpiece", "coat", "laser", "paint", "spindle", "pattern")

@@ -1,0 +1,268 @@
+"""What a skill means, written once for every layer.
+
+A skill's ``kind`` says how it treats the workpiece: ``retrieve`` brings it from a slot to the
+module's working place, ``store`` puts it from there into a free slot, ``transport`` carries it
+between working places, ``ship`` takes it out of the production area, ``check`` and ``process``
+add the skill's checks and features at the working place. Which parameters a skill takes from
+an order, which functionality call made a feature, whether a process rule applies to a
+workpiece and why a material cannot be worked: the planner, the verifier, the operator search,
+the benchmark's skill simulation and judge, and the MES locks all ask here.
+
+Order parameters are read from the twin, never listed in code: they are the parameters of the
+functionalities that realise a skill, except module references (where to go is the plan's
+business) and parameters whose value the skill itself forces (``select_tool(tool)`` when the
+drilling call requires ``tool == 'drill'``).
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from flexprod.errors import ExpressionError
+from flexprod.model.description import (
+    FunctionalitySpec,
+    ModuleSpec,
+    ParameterSpec,
+    PlantDescription,
+    RuleSpec,
+    SkillSpec,
+)
+from flexprod.model.expressions import parse_condition, parse_effect
+from flexprod.model.state import OUTSIDE, WorkpieceState
+
+__all__ = [
+    "MOVER_KINDS",
+    "CallMeaning",
+    "applied_parameters",
+    "call_meaning",
+    "destination_parameter",
+    "feature_parameters",
+    "is_mover",
+    "material_limit_reason",
+    "order_parameters",
+    "rule_applies",
+    "skills_adding",
+    "slot_names",
+    "step_parameters",
+    "storage_modules",
+]
+
+#: skill kinds that carry the workpiece (a robot); every other kind works at a station
+MOVER_KINDS = frozenset({"transport", "ship"})
+
+
+def is_mover(mod: ModuleSpec) -> bool:
+    """Whether a module carries workpieces (has a transport or ship skill)."""
+    return any(s.kind in MOVER_KINDS for s in mod.skills)
+
+
+def storage_modules(plant: PlantDescription) -> list[ModuleSpec]:
+    """Modules that store products: a ``store`` skill and at least one slot."""
+    return [m for m in plant.modules
+            if any(s.kind == "store" for s in m.skills) and len(m.places) > 1]
+
+
+def slot_names(mod: ModuleSpec) -> list[str]:
+    """The places of a module other than its working place (a storage's slots)."""
+    return [p.name for p in mod.places[1:]]
+
+
+def skills_adding(plant: PlantDescription, feature: str) -> list[tuple[ModuleSpec, SkillSpec]]:
+    """The process skills that add a feature, in the twin's order."""
+    return [(m, s) for m in plant.modules for s in m.skills
+            if s.kind == "process" and feature in s.adds_features]
+
+
+def material_limit_reason(mod: ModuleSpec, skill: SkillSpec, material: str) -> str | None:
+    """The plain-words reason a skill cannot be applied to a material, or ``None``."""
+    if skill.material_limit is None:
+        return None
+    allowed = mod.material_limits.get(skill.material_limit, [])
+    if material in allowed:
+        return None
+    return (f"{skill.name} ({skill.id}) is not possible for {material}: the {mod.name}'s "
+            f"technical data allows {skill.material_limit} only for {', '.join(allowed)}")
+
+
+class _WorkpieceScope:
+    def __init__(self, wp: WorkpieceState):
+        self.wp = wp
+
+    def lookup(self, name: str) -> Any:
+        if name == "wp":
+            return self.wp
+        raise KeyError(name)
+
+    def call(self, name: str, args: list[Any]) -> Any:
+        if name == "len":
+            return len(args[0]) if args[0] is not None else 0
+        raise ExpressionError(f"{name}() cannot be used in a rule condition")
+
+
+def rule_applies(rule: RuleSpec, initial: WorkpieceState) -> bool:
+    """Whether a rule's ``when`` holds for the workpiece as the process found it (a rule
+    whose condition cannot be evaluated applies: a rule is never dropped silently)."""
+    when = rule.params.get("when")
+    if not when:
+        return True
+    try:
+        return parse_condition(str(when)).holds(_WorkpieceScope(initial))
+    except ExpressionError:
+        return True
+
+
+# --- parameters -------------------------------------------------------------------------------
+
+
+def _functionalities(mod: ModuleSpec, skill: SkillSpec) -> list[FunctionalitySpec]:
+    return [f for name in dict.fromkeys(skill.realised_by)
+            if (f := mod.functionality(name)) is not None]
+
+
+def _compared_constants(tree: ast.AST) -> dict[str, set[Any]]:
+    """``var == 'c'`` comparisons in a condition: variable -> the constants it must equal."""
+    out: dict[str, set[Any]] = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Compare) and len(node.ops) == 1 \
+                and isinstance(node.ops[0], ast.Eq):
+            left, right = node.left, node.comparators[0]
+            if isinstance(right, ast.Name) and isinstance(left, ast.Constant):
+                left, right = right, left
+            if isinstance(left, ast.Name) and isinstance(right, ast.Constant):
+                out.setdefault(left.id, set()).add(right.value)
+    return out
+
+
+def _forced(mod: ModuleSpec, skill: SkillSpec) -> set[str]:
+    """Parameters a skill fixes itself: assigned to a state variable that another of its
+    calls requires to be one constant (``tool = tool`` and ``tool == 'drill'``)."""
+    funcs = _functionalities(mod, skill)
+    required: dict[str, set[Any]] = {}
+    for func in funcs:
+        for clause in func.preconditions:
+            for var, values in _compared_constants(parse_condition(clause.expr).tree).items():
+                required.setdefault(var, set()).update(values)
+    forced: set[str] = set()
+    for func in funcs:
+        names = {p.name for p in func.parameters}
+        for clause in func.effects:
+            eff = parse_effect(clause.expr)
+            if eff.target in required and eff.args and isinstance(eff.args[0], ast.Name) \
+                    and eff.args[0].id in names:
+                forced.add(eff.args[0].id)
+    return forced
+
+
+def destination_parameter(mod: ModuleSpec, skill: SkillSpec) -> ParameterSpec | None:
+    """The parameter of a store skill's calls that names the slot (its values are slots)."""
+    if skill.kind != "store":
+        return None
+    slots = set(slot_names(mod))
+    for func in _functionalities(mod, skill):
+        for par in func.parameters:
+            if par.enum and set(par.enum) <= slots:
+                return par
+    return None
+
+
+def order_parameters(mod: ModuleSpec, skill: SkillSpec) -> list[ParameterSpec]:
+    """The parameters an order may set for a check or process skill, in call order."""
+    if skill.kind not in ("check", "process"):
+        return []
+    forced = _forced(mod, skill)
+    out: dict[str, ParameterSpec] = {}
+    for func in _functionalities(mod, skill):
+        for par in func.parameters:
+            if par.type not in ("module", "workpiece") and par.name not in forced:
+                out.setdefault(par.name, par)
+    return list(out.values())
+
+
+def step_parameters(mod: ModuleSpec, skill: SkillSpec) -> list[ParameterSpec]:
+    """Everything a plan step of this skill may carry: the skill's own parameters, the order
+    parameters, and a store's destination slot."""
+    own = {p.name: p for p in skill.parameters}
+    for par in order_parameters(mod, skill):
+        own.setdefault(par.name, par)
+    dest = destination_parameter(mod, skill)
+    if dest is not None:
+        own.setdefault(dest.name, dest.model_copy(update={"required": False}))
+    return list(own.values())
+
+
+def feature_parameters(plant: PlantDescription, feature: str
+                       ) -> dict[str, tuple[ModuleSpec, ParameterSpec]]:
+    """The order parameters of a feature, with the module that takes each (the first skill
+    adding the feature that has it)."""
+    out: dict[str, tuple[ModuleSpec, ParameterSpec]] = {}
+    for mod, skill in skills_adding(plant, feature):
+        for par in order_parameters(mod, skill):
+            out.setdefault(par.name, (mod, par))
+    return out
+
+
+# --- what a call did ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CallMeaning:
+    """What one functionality adds, and the kinds of the skills it realises on its module."""
+
+    features: frozenset[str]
+    checks: frozenset[str]
+    kinds: frozenset[str]
+
+
+def call_meaning(mod: ModuleSpec, func: FunctionalitySpec) -> CallMeaning:
+    """Read from the functionality's effects (``add_feature('x')``) and the module's skills."""
+    feats: set[str] = set()
+    chks: set[str] = set()
+    for clause in func.effects:
+        eff = parse_effect(clause.expr)
+        if eff.function in ("add_feature", "add_check") and eff.args:
+            arg = eff.args[0]
+            if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+                (feats if eff.function == "add_feature" else chks).add(arg.value)
+    kinds = {s.kind for s in mod.skills if func.name in s.realised_by}
+    return CallMeaning(frozenset(feats), frozenset(chks), frozenset(kinds))
+
+
+def applied_parameters(plant: PlantDescription, events: Iterable[dict[str, Any]],
+                       product: str) -> dict[str, dict[str, Any]]:
+    """The parameters the plant applied to each feature of a product, read from the event log.
+
+    A feature's parameters are those of the calls of the visit (consecutive calls at one
+    module) in which a call made the feature, restricted to the feature's order parameters;
+    the last visit that made a feature wins (rework).
+    """
+    visits: list[tuple[str, list[dict[str, Any]]]] = []
+    for ev in events:
+        if ev.get("kind") != "call" or ev.get("workpiece") != product:
+            continue
+        module = str(ev.get("module"))
+        if not visits or visits[-1][0] != module:
+            visits.append((module, []))
+        visits[-1][1].append(ev)
+    out: dict[str, dict[str, Any]] = {}
+    for module, calls in visits:
+        mod = plant.module(module)
+        if mod is None or module == OUTSIDE:
+            continue
+        made: set[str] = set()
+        for ev in calls:
+            func = mod.functionality(str(ev.get("functionality")))
+            if func is not None:
+                made |= call_meaning(mod, func).features
+        for feature in sorted(made):
+            names = {p.name for s in mod.skills if feature in s.adds_features
+                     for p in order_parameters(mod, s)}
+            values: dict[str, Any] = {}
+            for ev in calls:
+                for key, value in (ev.get("params") or {}).items():
+                    if key in names and value is not None:
+                        values[key] = value
+            out[feature] = values
+    return out
