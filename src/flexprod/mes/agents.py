@@ -17,6 +17,7 @@ from flexprod.agents.backends import Backend, PlannerBackend, make_backend
 from flexprod.agents.manager import ManagerAgent
 from flexprod.agents.operator import OperatorAgent
 from flexprod.agents.types import OperatorPlan, ProcessPlan, SkillStep
+from flexprod.model.order import Order
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant
 
@@ -45,7 +46,9 @@ class OrderAgents(Protocol):
     ``plan_task`` returns a plan with ``outcome`` ``planned`` or ``refused``; ``plan_skill``
     returns the calls or raises :class:`~flexprod.errors.PlanRefused` (or another
     :class:`~flexprod.errors.AgentError`). Both plans are verified against the twin.
-    ``usage`` is what the agents' model has cost so far.
+    ``usage`` is what the agents' model has cost so far. Agents that also offer
+    ``plan_order(task, twin, state, order)`` (as :class:`LayerAgents` does) plan every
+    workpiece of an order; with ``plan_task`` alone an order makes one workpiece.
     """
 
     backend: str
@@ -82,6 +85,11 @@ class LayerAgents:
     def plan_task(self, task: str, twin: TwinPlant, state: PlantState) -> ProcessPlan:
         """The manager agent's verified plan (or refusal) for ``task``."""
         return self._manager.plan(task, twin, state)
+
+    def plan_order(self, task: str, twin: TwinPlant, state: PlantState,
+                   order: Order | None = None) -> list[ProcessPlan]:
+        """One verified plan per workpiece of the order (read from ``task`` unless given)."""
+        return self._manager.plan_order(task, twin, state, order)
 
     def plan_skill(self, step: SkillStep, twin: TwinPlant, state: PlantState) -> OperatorPlan:
         """The verified calls of the operator agent of ``step.module``."""

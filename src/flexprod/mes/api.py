@@ -2,7 +2,9 @@
 
 ::
 
-    POST /orders                      {"task", "workpiece"?}  → 201 the order (received)
+    POST /orders                      {"task", "workpiece"?} or {"order": {...}}
+                                      → 201 the order (received); 422 for an order the
+                                      plant cannot honour (nothing is stored)
     GET  /orders[?state=…]            the orders
     GET  /orders/{id}                 the order with steps, calls, events, locations, summary
     GET  /orders/{id}/events?since=N  its events after event id N (for live progress)
@@ -27,17 +29,25 @@ from typing import Any
 from fastapi import Body, FastAPI, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from flexprod.errors import ExecutionError, FlexprodError, MesError, OrderNotFoundError
-from flexprod.mes.executor import Mes, order_summary
+from flexprod.errors import (
+    ExecutionError,
+    FlexprodError,
+    MesError,
+    OrderError,
+    OrderNotFoundError,
+)
+from flexprod.mes.executor import Mes
 from flexprod.mes.store import ORDER_STATES
+from flexprod.model.order import Order, order_schema
 
 __all__ = ["ERROR_STATUS", "OrderRequest", "create_mes_app"]
 
 #: error class -> (HTTP status, error type); the first matching class wins
 ERROR_STATUS: list[tuple[type[FlexprodError], int, str]] = [
     (OrderNotFoundError, 404, "not_found"),
+    (OrderError, 422, "order"),
     (ExecutionError, 502, "plant"),
     (MesError, 409, "conflict"),
     (FlexprodError, 500, "internal"),
@@ -49,8 +59,17 @@ class OrderRequest(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    task: str = Field(min_length=1, description="what to produce, in plain words")
+    task: str | None = Field(default=None, min_length=1,
+                             description="what to produce, in plain words")
+    order: Order | None = Field(default=None, description="the order as data (GET "
+                                "/orders/schema gives its JSON Schema for this plant)")
     workpiece: str | None = Field(default=None, description="the workpiece to use (optional)")
+
+    @model_validator(mode="after")
+    def _one_way_in(self) -> OrderRequest:
+        if (self.task is None) == (self.order is None):
+            raise ValueError("give either 'task' or 'order'")
+        return self
 
 
 _PARAMS_BODY = Body(default=None, description="the skill's parameters")
@@ -107,20 +126,23 @@ def create_mes_app(mes: Mes) -> FastAPI:
 
     @app.post("/orders", status_code=201)
     async def submit(body: OrderRequest) -> dict[str, Any]:
-        return _brief(await mes.submit(body.task, body.workpiece))
+        return _brief(await mes.submit(body.task, body.workpiece, body.order))
+
+    @app.get("/orders/schema")
+    async def schema() -> dict[str, Any]:
+        """The JSON Schema of an order for this plant (names, ranges, units from the twin)."""
+        return order_schema(mes.twin.description)
 
     @app.get("/orders")
     async def orders(state: str | None = Query(None, description="only orders in this state")
                      ) -> list[dict[str, Any]]:
         if state is not None and state not in ORDER_STATES:
             raise MesError(f"unknown state {state!r} (states: {', '.join(ORDER_STATES)})")
-        return [_brief(o) for o in mes.store.orders((state,) if state else None)]
+        return [_brief(o) for o in mes.store.orders((state,) if state else None, jobs=False)]
 
     @app.get("/orders/{order_id}")
     async def order(order_id: int) -> dict[str, Any]:
-        detail = mes.store.detail(order_id)
-        detail["summary"] = order_summary(detail)
-        return detail
+        return mes.detail(order_id)
 
     @app.get("/orders/{order_id}/events")
     async def order_events(order_id: int, since: int = Query(0, ge=0)) -> dict[str, Any]:
@@ -137,7 +159,7 @@ def create_mes_app(mes: Mes) -> FastAPI:
     async def skill_service(module: str, skill_id: str,
                             params: dict[str, Any] | None = _PARAMS_BODY) -> dict[str, Any]:
         detail = await mes.run_skill(module, skill_id, params or {})
-        return order_summary(detail) | {"state": detail["state"], "steps": detail["steps"],
+        return detail["summary"] | {"state": detail["state"], "steps": detail["steps"],
                                         "call_records": detail["calls"]}
 
     return app

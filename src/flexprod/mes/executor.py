@@ -45,6 +45,8 @@ from flexprod.mes.agents import OrderAgents
 from flexprod.mes.locks import AdmissionGate, ModuleLocks, Route, route_of
 from flexprod.mes.plant_client import CallOutcome, PlantClient
 from flexprod.mes.store import ACTIVE_STATES, TERMINAL_STATES, OrderStore
+from flexprod.model.order import Order, check_order, order_text
+from flexprod.model.skills import applied_parameters
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant
 
@@ -92,32 +94,48 @@ class _Held(Exception):
     """A step could not be carried out; the order is held with this reason."""
 
 
-def order_summary(detail: dict[str, Any]) -> dict[str, Any]:
-    """The machine-readable result of an order (what ``flexprod demo --json`` prints)."""
-    plan = detail.get("plan") or {}
-    steps = [{"skill": s["skill"], "module": s["module"], "params": s.get("params") or {}}
-             for s in plan.get("steps", [])]
-    sent = [c for c in detail.get("calls", []) if c["state"] in ("done", "failed", "sent")]
-    done = [c for c in sent if c["state"] == "done" and c.get("finished_s") is not None]
-    makespan = 0.0
-    if done:
-        makespan = round(max(c["finished_s"] for c in done)
-                         - min(c["started_s"] for c in done), 3)
+def _product_of(detail: dict[str, Any], plant: Any) -> dict[str, Any] | None:
+    """One workpiece made by an order (or job): what the plant last showed of it, with the
+    parameters the plant applied (read from the events its calls returned)."""
     product = detail.get("product") or {}
     wp_id = detail.get("workpiece")
+    if wp_id is None:
+        return None
     loc = None
     for row in reversed(detail.get("locations", [])):
         if row["workpiece"] == wp_id:
             loc = {"module": row["module"], "place": row["place"]}
             break
-    workpiece = None
-    if wp_id is not None:
-        workpiece = {"id": wp_id, "material": product.get("material"),
-                     "shape": product.get("shape"), "features": product.get("features", []),
-                     "checks": product.get("checks", []),
-                     "location": product.get("location", loc)}
+    events = [ev for c in detail.get("calls", []) if c["state"] == "done"
+              for ev in ((c.get("result") or {}).get("events") or []) if isinstance(ev, dict)]
+    params = applied_parameters(plant, events, wp_id) if plant is not None else {}
+    features = product.get("features", [])
+    return {"id": wp_id, "material": product.get("material"), "shape": product.get("shape"),
+            "features": features,
+            "feature_params": {f: v for f, v in params.items() if f in features},
+            "checks": product.get("checks", []), "location": product.get("location", loc)}
+
+
+def order_summary(detail: dict[str, Any], plant: Any = None) -> dict[str, Any]:
+    """The machine-readable result of an order (what ``flexprod demo --json`` prints): its
+    plan, the first product as ``workpiece`` and every product made under ``products``."""
+    parts = detail.get("job_details") or [detail]
+    plan = detail.get("plan") or {}
+    steps = [{"skill": s["skill"], "module": s["module"], "params": s.get("params") or {}}
+             for part in parts for s in (part.get("plan") or {}).get("steps", [])]
+    calls = [c for part in parts for c in part.get("calls", [])]
+    sent = [c for c in calls if c["state"] in ("done", "failed", "sent")]
+    done = [c for c in sent if c["state"] == "done" and c.get("finished_s") is not None]
+    makespan = 0.0
+    if done:
+        makespan = round(max(c["finished_s"] for c in done)
+                         - min(c["started_s"] for c in done), 3)
+    products = [p for part in parts if (p := _product_of(part, plant)) is not None]
     return {"order": detail["id"], "outcome": detail["state"], "reason": detail.get("reason"),
-            "plan": steps, "workpiece": workpiece, "makespan_s": makespan, "calls": len(sent)}
+            "kind": detail.get("refusal_kind") or plan.get("kind"),
+            "understood": detail.get("order"), "plan": steps,
+            "workpiece": products[0] if products else None, "products": products,
+            "makespan_s": makespan, "calls": len(sent)}
 
 
 class Mes:
@@ -186,13 +204,21 @@ class Mes:
 
     # --- public operations ----------------------------------------------------------------
 
-    async def submit(self, task: str, workpiece: str | None = None) -> dict[str, Any]:
-        """Accept an order; it is planned and carried out in the background."""
+    async def submit(self, task: str | None, workpiece: str | None = None,
+                     order: Order | None = None) -> dict[str, Any]:
+        """Accept an order (words, or an order as data checked against the twin at once:
+        :class:`~flexprod.errors.OrderError` and nothing stored); it is planned and carried
+        out in the background."""
         if not self._started:
             raise MesError("the MES is not started")
-        if not task.strip():
-            raise MesError("an order needs a task text")
-        order_id = self.store.create_order(task.strip(), workpiece=workpiece)
+        data = None
+        if order is not None:
+            order = check_order(order, self.twin.description)
+            data = order.model_dump(mode="json")
+            task = task or order.task or order_text(self.twin.description, order)
+        if task is None or not task.strip():
+            raise MesError("an order needs a task text or an order")
+        order_id = self.store.create_order(task.strip(), workpiece=workpiece, order=data)
         self._spawn(order_id)
         return self.store.order(order_id)
 
@@ -207,14 +233,33 @@ class Mes:
 
         async with cond:
             await asyncio.wait_for(cond.wait_for(finished), timeout_s)
-        return self.store.detail(order_id)
+        return self.detail(order_id)
+
+    def detail(self, order_id: int) -> dict[str, Any]:
+        """The order's record with its jobs, the workpieces it made and its ``summary``."""
+        detail = self.store.detail(order_id)
+        jobs = [self.store.detail(j["id"]) for j in self.store.jobs(order_id)]
+        if jobs:
+            detail["job_details"] = jobs
+        detail["summary"] = order_summary(detail, self.twin.description)
+        detail.pop("job_details", None)
+        detail["jobs"] = [{k: v for k, v in j.items() if k in ("id", "state", "reason",
+                                                                "workpiece", "task")}
+                          for j in jobs]
+        detail["workpieces"] = [p["id"] for p in detail["summary"]["products"]]
+        detail["kind"] = detail.get("refusal_kind")
+        return detail
 
     async def cancel(self, order_id: int) -> dict[str, Any]:
-        """Cancel an order: at once if it has not started, else after its current step."""
+        """Cancel an order (and its jobs): at once if it has not started, else after its
+        current step."""
         order = self.store.order(order_id)
         if order["state"] in TERMINAL_STATES:
             raise MesError(f"order {order_id} is already {order['state']}")
         self.store.request_cancel(order_id)
+        for job in self.store.jobs(order_id):
+            if job["state"] not in TERMINAL_STATES:
+                self.store.request_cancel(job["id"])
         self.store.add_event(order_id, "mes", "cancel", f"Cancellation of order {order_id} "
                              "requested.")
         return self.store.order(order_id)
@@ -272,7 +317,7 @@ class Mes:
     async def _run_order(self, order_id: int) -> None:
         try:
             order = self.store.order(order_id)
-            if order["state"] == "received":
+            if order["state"] in ("received", "waiting"):
                 if order["cancel_requested"]:
                     self._finish(order_id, "cancelled", "cancelled before it was planned")
                     return
@@ -280,8 +325,16 @@ class Mes:
                     self._finish(order_id, "failed", "the skill service call was interrupted "
                                  "before its step was stored")
                     return
-                if not await self._plan(order_id):
+                while (planned := await self._plan(order_id)) == "wait":
+                    await self._until_an_order_ends(order_id)
+                    if self.store.order(order_id)["cancel_requested"]:
+                        self._finish(order_id, "cancelled", "cancelled while it waited")
+                        return
+                if planned != "run":
                     return
+            if self.store.jobs(order_id):
+                await self._follow_jobs(order_id)
+                return
             steps = self.store.steps(order_id)
             route = route_of(self._step_models(steps), self.twin.description)
             if order["kind"] == "skill" and not route.exclusive:
@@ -316,8 +369,32 @@ class Mes:
         text = f"Order {order_id} {state}" + (f": {reason}" if reason else ".")
         self._emit(order_id, "mes", state, text if text.endswith(".") else text + ".")
 
-    async def _plan(self, order_id: int) -> bool:
-        """The manager agent plans the order; False if it was refused (or failed)."""
+    async def _until_an_order_ends(self, order_id: int) -> None:
+        """Wait until some other order finishes (it may give its stock back)."""
+        cond = self._finished
+        assert cond is not None
+        ended = {o["id"] for o in self.store.orders(TERMINAL_STATES)}
+
+        def changed() -> bool:
+            return bool({o["id"] for o in self.store.orders(TERMINAL_STATES)} - ended) or \
+                bool(self.store.order(order_id)["cancel_requested"])
+
+        async with cond:
+            await cond.wait_for(changed)
+
+    def _plan_order(self, order: dict[str, Any], view: PlantState) -> list[ProcessPlan]:
+        """The manager's plans for every workpiece of the order (agents without
+        ``plan_order`` plan one workpiece from the task)."""
+        data = order.get("order")
+        given = Order.model_validate(data) if data and order["kind"] != "job" else None
+        plan_order = getattr(self.agents, "plan_order", None)
+        if plan_order is None:
+            return [self.agents.plan_task(order["task"], self.twin, view)]
+        return list(plan_order(order["task"], self.twin, view, given))
+
+    async def _plan(self, order_id: int) -> str:
+        """The manager agent plans the order: ``run``, ``wait`` (for stock other orders
+        hold) or ``stop`` (refused or failed; the order is finished)."""
         assert self._planning is not None
         order = self.store.order(order_id)
         async with self._planning:
@@ -330,23 +407,49 @@ class Mes:
                     "it is not in the plant"
                 self._finish(order_id, "refused", f"workpiece {requested} is not available "
                              f"({why})")
-                return False
+                return "stop"
             view = planning_view(live, claimed, requested)
             try:
-                plan: ProcessPlan = await self._agent(self.agents.plan_task, order["task"],
-                                                      self.twin, view)
+                plans = await self._agent(self._plan_order, order, view)
             except PlanRefused as exc:
                 self._finish(order_id, "refused", exc.reason)
-                return False
+                return "stop"
             except AgentError as exc:
                 self._finish(order_id, "failed", f"the manager agent failed: {exc}")
-                return False
-            if plan.outcome != "planned" or not plan.steps:
-                self.store.set_plan_only(order_id, plan.model_dump(mode="json"))
-                self._finish(order_id, "refused", plan.reason or "the task cannot be done")
-                return False
-            steps = [s.model_dump(mode="json") for s in plan.steps]
-            self.store.set_plan(order_id, plan.model_dump(mode="json"), steps, plan.workpiece)
+                return "stop"
+            first = plans[0]
+            if first.outcome != "planned" or not first.steps:
+                self.store.set_plan_only(order_id, first.model_dump(mode="json"))
+                self.store.set_order(order_id, _dump(first.order), first.kind)
+                if first.kind == "stock" and await self._stock_is_held(order, live, order_id):
+                    return self._wait(order_id, first.reason or "")
+                self._finish(order_id, "refused", first.reason or "the task cannot be done")
+                return "stop"
+            self.store.set_order(order_id, _dump(first.order))
+            if len(plans) == 1:
+                self._store_plan(order_id, first, live)
+            else:
+                self._make_jobs(order_id, order, plans, live)
+        return "run"
+
+    async def _stock_is_held(self, order: dict[str, Any], live: PlantState,
+                             order_id: int) -> bool:
+        """Whether the order could be planned if running orders gave their pieces back."""
+        held = self.store.claimed_workpieces(exclude_order=order_id, states=("held",))
+        view = planning_view(live, held, order["requested_workpiece"])
+        plans = await self._agent(self._plan_order, order, view)
+        return bool(plans) and plans[0].outcome == "planned"
+
+    def _wait(self, order_id: int, why: str) -> str:
+        reason = f"waiting for stock that running orders hold ({why})"
+        if self.store.order(order_id)["state"] != "waiting":
+            self.store.set_state(order_id, "waiting", reason)
+            self._emit(order_id, "mes", "waiting", f"Order {order_id} waits: {reason}.")
+        return "wait"
+
+    def _store_plan(self, order_id: int, plan: ProcessPlan, live: PlantState) -> None:
+        steps = [s.model_dump(mode="json") for s in plan.steps]
+        self.store.set_plan(order_id, plan.model_dump(mode="json"), steps, plan.workpiece)
         chain = " – ".join(f"({s.skill})" for s in plan.steps)
         self._emit(order_id, "manager", "plan",
                    f"Manager agent ({plan.backend}) planned {len(plan.steps)} steps for "
@@ -356,7 +459,43 @@ class Mes:
             if where is not None:
                 self.store.record_location(plan.workpiece, where.module, where.place,
                                            order_id=order_id)
-        return True
+
+    def _make_jobs(self, order_id: int, order: dict[str, Any], plans: list[ProcessPlan],
+                   live: PlantState) -> None:
+        """One job per workpiece; they run side by side like orders (the locks keep them
+        apart) and the order follows them."""
+        head = plans[0]
+        self.store.set_plan_only(order_id, head.model_dump(mode="json")
+                                 | {"steps": [], "workpieces": [p.workpiece for p in plans]})
+        self.store.set_state(order_id, "running")
+        self._emit(order_id, "manager", "plan",
+                   f"Manager agent ({head.backend}) planned {len(plans)} workpieces: "
+                   + ", ".join(str(p.workpiece) for p in plans), {"rounds": head.rounds})
+        for n, plan in enumerate(plans, start=1):
+            job = self.store.create_order(f"{order['task']} (workpiece {n} of {len(plans)})",
+                                          kind="job", parent=order_id,
+                                          order=_dump(plan.product))
+            self._store_plan(job, plan, live)
+            self._spawn(job)
+
+    async def _follow_jobs(self, order_id: int) -> None:
+        """Until every job has ended; the order ends as its worst job did."""
+        cond = self._finished
+        assert cond is not None
+
+        def ended() -> bool:
+            return all(j["state"] in TERMINAL_STATES for j in self.store.jobs(order_id))
+
+        async with cond:
+            await cond.wait_for(ended)
+        jobs = self.store.jobs(order_id)
+        for state in ("failed", "held", "cancelled", "refused"):
+            bad = [j for j in jobs if j["state"] == state]
+            if bad:
+                why = "; ".join(f"job {j['id']} ({j['workpiece']}): {j['reason']}" for j in bad)
+                self._finish(order_id, "held" if state == "refused" else state, why)
+                return
+        self._finish(order_id, "done", None)
 
     async def _execute(self, order_id: int, route: Route) -> None:
         steps = self.store.steps(order_id)
@@ -581,6 +720,10 @@ class Mes:
                     self.store.record_location(wp, module_id, place, order_id=order_id,
                                                call_id=call["id"],
                                                plant_time_s=ev.get("time_s"))
+
+
+def _dump(model: Any) -> dict[str, Any] | None:
+    return None if model is None else dict(model.model_dump(mode="json"))
 
 
 def _place_text(module: str | None, place: str | None) -> str:

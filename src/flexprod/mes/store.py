@@ -35,12 +35,13 @@ __all__ = [
     "OrderStore",
 ]
 
-OrderState = Literal["received", "planned", "running", "done", "failed", "refused", "held",
-                     "cancelled"]
-#: received → planned → running → done | failed | refused | held | cancelled
-ORDER_STATES: tuple[str, ...] = ("received", "planned", "running", "done", "failed", "refused",
-                                 "held", "cancelled")
-ACTIVE_STATES: tuple[str, ...] = ("received", "planned", "running")
+OrderState = Literal["received", "waiting", "planned", "running", "done", "failed", "refused",
+                     "held", "cancelled"]
+#: received → (waiting for stock other orders hold →) planned → running →
+#: done | failed | refused | held | cancelled
+ORDER_STATES: tuple[str, ...] = ("received", "waiting", "planned", "running", "done", "failed",
+                                 "refused", "held", "cancelled")
+ACTIVE_STATES: tuple[str, ...] = ("received", "waiting", "planned", "running")
 TERMINAL_STATES: tuple[str, ...] = ("done", "failed", "refused", "held", "cancelled")
 STEP_STATES: tuple[str, ...] = ("pending", "running", "done", "failed", "cancelled")
 #: planned (written, not sent) → sent (write-ahead) → done | failed; superseded by a re-plan
@@ -146,10 +147,44 @@ MIGRATIONS: list[str] = [
     """
     ALTER TABLE orders ADD COLUMN workpiece_json TEXT;
     """,
+    # 4: orders as data (the understood order), jobs (one per workpiece of an order with
+    # several), the state 'waiting' and the refusal kind. SQLite cannot change a CHECK
+    # constraint in place: the table is rebuilt (foreign keys are off during migrations).
+    f"""
+    CREATE TABLE orders_v4 (
+        id                  INTEGER PRIMARY KEY AUTOINCREMENT,
+        kind                TEXT NOT NULL DEFAULT 'task' CHECK (kind IN ('task', 'skill', 'job')),
+        task                TEXT NOT NULL,
+        state               TEXT NOT NULL CHECK (state IN {_in(ORDER_STATES)}),
+        reason              TEXT,
+        requested_workpiece TEXT,
+        workpiece           TEXT,
+        plan_json           TEXT,
+        cancel_requested    INTEGER NOT NULL DEFAULT 0,
+        created_at          REAL NOT NULL,
+        updated_at          REAL NOT NULL,
+        started_at          REAL,
+        finished_at         REAL,
+        workpiece_json      TEXT,
+        order_json          TEXT,
+        parent_id           INTEGER REFERENCES orders(id) ON DELETE CASCADE,
+        refusal_kind        TEXT
+    );
+    INSERT INTO orders_v4 (id, kind, task, state, reason, requested_workpiece, workpiece,
+        plan_json, cancel_requested, created_at, updated_at, started_at, finished_at,
+        workpiece_json)
+    SELECT id, kind, task, state, reason, requested_workpiece, workpiece, plan_json,
+        cancel_requested, created_at, updated_at, started_at, finished_at, workpiece_json
+    FROM orders;
+    DROP TABLE orders;
+    ALTER TABLE orders_v4 RENAME TO orders;
+    CREATE INDEX orders_by_state ON orders(state);
+    CREATE INDEX orders_by_parent ON orders(parent_id);
+    """,
 ]
 
 _JSON_COLUMNS = {"plan_json": "plan", "params_json": "params", "result_json": "result",
-                 "data_json": "data", "workpiece_json": "product"}
+                 "data_json": "data", "workpiece_json": "product", "order_json": "order"}
 
 
 def _row(row: sqlite3.Row | None) -> dict[str, Any] | None:
@@ -191,8 +226,8 @@ class OrderStore:
             self._conn.execute("PRAGMA journal_mode=WAL")
             # NORMAL is durable against a killed process in WAL mode (not against power loss)
             self._conn.execute("PRAGMA synchronous=NORMAL")
+            self._migrate()  # with foreign keys off: a migration may rebuild a table
             self._conn.execute("PRAGMA foreign_keys=ON")
-            self._migrate()
             self.instance_id = self._instance_id()
 
     # --- adapter plumbing ---------------------------------------------------------------
@@ -258,19 +293,34 @@ class OrderStore:
     # --- orders -------------------------------------------------------------------------
 
     def create_order(self, task: str, *, workpiece: str | None = None,
-                     kind: Literal["task", "skill"] = "task") -> int:
-        """A new order in state ``received``; returns its id."""
+                     kind: Literal["task", "skill", "job"] = "task",
+                     order: dict[str, Any] | None = None, parent: int | None = None) -> int:
+        """A new order (or a job of order ``parent``) in state ``received``; returns its id."""
         now = time.time()
         with self._tx("create an order") as db:
             cur = db.execute(
                 "INSERT INTO orders (kind, task, state, requested_workpiece, created_at, "
-                "updated_at) VALUES (?, ?, 'received', ?, ?, ?)",
-                (kind, task, workpiece, now, now))
+                "updated_at, order_json, parent_id) VALUES (?, ?, 'received', ?, ?, ?, ?, ?)",
+                (kind, task, workpiece, now, now, _dumps(order), parent))
             order_id = int(cur.lastrowid or 0)
+            what = f"Job {order_id} of order {parent}" if parent else f"Order {order_id}"
             db.execute("INSERT INTO events (order_id, time, source, kind, message) "
                        "VALUES (?, ?, 'mes', 'order', ?)",
-                       (order_id, now, f"Order {order_id} received: {task!r}."))
+                       (order_id, now, f"{what} received: {task!r}."))
         return order_id
+
+    def set_order(self, order_id: int, order: dict[str, Any] | None,
+                  refusal_kind: str | None = None) -> None:
+        """The order as understood (and, for a refusal, its kind)."""
+        with self._tx("store the understood order") as db:
+            db.execute("UPDATE orders SET order_json = COALESCE(?, order_json), refusal_kind = "
+                       "COALESCE(?, refusal_kind), updated_at = ? WHERE id = ?",
+                       (_dumps(order), refusal_kind, time.time(), order_id))
+
+    def jobs(self, order_id: int) -> list[dict[str, Any]]:
+        """The jobs of an order (one per workpiece when it makes several)."""
+        return _rows(self._query("SELECT * FROM orders WHERE parent_id = ? ORDER BY id",
+                                 (order_id,)))
 
     def order(self, order_id: int) -> dict[str, Any]:
         """The order row (plan decoded); :class:`OrderNotFoundError` if there is none."""
@@ -280,12 +330,15 @@ class OrderStore:
             raise OrderNotFoundError(f"no order {order_id}")
         return found
 
-    def orders(self, states: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
+    def orders(self, states: tuple[str, ...] | None = None, *,
+               jobs: bool = True) -> list[dict[str, Any]]:
+        """Orders (in ``states``); without ``jobs`` the jobs of orders are left out."""
+        where = "" if jobs else " AND parent_id IS NULL"
         if states:
             marks = ", ".join("?" for _ in states)
-            return _rows(self._query(f"SELECT * FROM orders WHERE state IN ({marks}) "
+            return _rows(self._query(f"SELECT * FROM orders WHERE state IN ({marks}){where} "
                                      "ORDER BY id", tuple(states)))
-        return _rows(self._query("SELECT * FROM orders ORDER BY id"))
+        return _rows(self._query(f"SELECT * FROM orders WHERE 1{where} ORDER BY id"))
 
     def detail(self, order_id: int) -> dict[str, Any]:
         """The order with its steps, calls, events and workpiece locations."""
@@ -350,11 +403,13 @@ class OrderStore:
             db.execute("UPDATE orders SET cancel_requested = 1, updated_at = ? WHERE id = ?",
                        (time.time(), order_id))
 
-    def claimed_workpieces(self, *, exclude_order: int | None = None) -> set[str]:
-        """Workpieces that an unfinished or held order works on (not free for new orders)."""
+    def claimed_workpieces(self, *, exclude_order: int | None = None,
+                           states: tuple[str, ...] = (*ACTIVE_STATES, "held")) -> set[str]:
+        """Workpieces that an unfinished (or held) order works on: not free for new orders."""
+        marks = ", ".join("?" for _ in states)
         rows = self._query(
-            "SELECT workpiece FROM orders WHERE workpiece IS NOT NULL AND state IN "
-            "('received', 'planned', 'running', 'held') AND id != ?", (exclude_order or -1,))
+            f"SELECT workpiece FROM orders WHERE workpiece IS NOT NULL AND state IN ({marks}) "
+            "AND id != ?", (*states, exclude_order or -1))
         return {str(r[0]) for r in rows}
 
     # --- steps --------------------------------------------------------------------------
@@ -486,10 +541,12 @@ class OrderStore:
                         _dumps(data)))
 
     def events(self, order_id: int | None = None, since: int = 0) -> list[dict[str, Any]]:
+        """Events after ``since``; an order's include those of its jobs."""
         if order_id is None:
             return _rows(self._query("SELECT * FROM events WHERE id > ? ORDER BY id", (since,)))
-        return _rows(self._query("SELECT * FROM events WHERE order_id = ? AND id > ? "
-                                 "ORDER BY id", (order_id, since)))
+        return _rows(self._query(
+            "SELECT * FROM events WHERE (order_id = ? OR order_id IN (SELECT id FROM orders "
+            "WHERE parent_id = ?)) AND id > ? ORDER BY id", (order_id, order_id, since)))
 
     def record_location(self, workpiece: str, module: str | None, place: str | None, *,
                         order_id: int | None = None, call_id: int | None = None,

@@ -1,0 +1,157 @@
+"""Orders that mean what they say, end to end through the MES (issue 9's reproductions).
+
+Each test drives the real agents (built-in reader, planner, operators, verifier) and the
+simulated plant over HTTP (in process), and judges from the plant's own record: its state
+and its event log.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from flexprod.errors import OrderError
+from flexprod.mes.agents import make_agents
+from flexprod.model.order import Order, ProductOrder
+from flexprod.model.skills import applied_parameters
+
+from mes_helpers import Harness, harness, run
+
+
+def _calls(h: Harness, wp: str) -> list[dict[str, Any]]:
+    return [e for e in h.plant_calls() if e["workpiece"] == wp]
+
+
+async def _order(h: Harness, task: str | None = None, order: Order | None = None
+                 ) -> dict[str, Any]:
+    row = await h.mes.submit(task, order=order)
+    return await h.mes.wait(row["id"], timeout_s=60)
+
+
+@pytest.mark.parametrize(("task", "feature", "params"), [
+    ("paint a plastic sheet red", "coated", {"color": "red"}),
+    ("coat an aluminium sheet blue", "coated", {"color": "blue"}),
+    ("drill a 12 mm hole in a steel sheet", "drilled", {"diameter_mm": 12}),
+    ("drill a 0.5 inch hole 3 mm deep into a wooden sheet", "drilled",
+     {"diameter_mm": 12.7, "depth_mm": 3}),
+])
+def test_parameters_reach_the_plant(tmp_path: Path, task: str, feature: str,
+                                    params: dict[str, Any]) -> None:
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            detail = await _order(h, task)
+            assert detail["state"] == "done", detail["reason"]
+            wp = detail["workpiece"]
+            applied = applied_parameters(h.plant.description, h.plant_calls(), wp)
+            for key, value in params.items():
+                assert applied[feature][key] == pytest.approx(value)
+            product = detail["summary"]["products"][0]
+            assert product["feature_params"][feature] == applied[feature]
+            understood = detail["order"]["products"][0]["features"][feature]
+            assert understood == pytest.approx(params)
+    run(go())
+
+
+def test_a_quantity_makes_that_many_products(tmp_path: Path) -> None:
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            detail = await _order(h, "make two drilled steel sheets")
+            assert detail["state"] == "done", detail["reason"]
+            assert len(detail["workpieces"]) == 2
+            for wp in detail["workpieces"]:
+                assert h.plant.state.workpieces[wp].features == ["drilled"]
+                assert h.plant.state.location(wp).module == "storage_1"  # type: ignore[union-attr]
+    run(go())
+
+
+def test_two_products_of_two_materials(tmp_path: Path) -> None:
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            detail = await _order(h, "a hole into a steel sheet and a hole into an "
+                                     "aluminium sheet")
+            assert detail["state"] == "done", detail["reason"]
+            mats = sorted(h.plant.state.workpieces[w].material for w in detail["workpieces"])
+            assert mats == ["aluminium", "steel"]
+    run(go())
+
+
+def test_a_named_workpiece_and_slot_are_used(tmp_path: Path) -> None:
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            detail = await _order(h, "polish wp-alu-2 and store it in slot B8")
+            assert detail["state"] == "done", detail["reason"]
+            assert detail["workpiece"] == "wp-alu-2"
+            assert h.plant.state.places["storage_1"]["B8"] == "wp-alu-2"
+            assert _calls(h, "wp-alu-1") == []
+    run(go())
+
+
+def test_the_same_task_three_times_gives_three_products(tmp_path: Path) -> None:
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            made = []
+            for _ in range(3):
+                detail = await _order(h, "produce a steel sheet with a hole")
+                assert detail["state"] == "done", detail["reason"]
+                made.append(detail["workpiece"])
+            assert sorted(made) == ["wp-steel-1", "wp-steel-2", "wp-steel-3"]
+            fourth = await _order(h, "produce a steel sheet with a hole")
+            assert fourth["state"] == "refused"
+            assert fourth["kind"] == "stock" and "no raw steel" in fourth["reason"]
+    run(go())
+
+
+def test_a_new_product_is_never_made_from_a_finished_one(tmp_path: Path) -> None:
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            first = await _order(h, "produce a wood nameplate")
+            second = await _order(h, "produce a wood sheet with a hole")
+            assert first["state"] == second["state"] == "done"
+            assert first["workpiece"] != second["workpiece"]
+            assert h.plant.state.workpieces[second["workpiece"]].features == ["drilled"]
+    run(go())
+
+
+def test_an_order_waits_for_stock_running_orders_hold(tmp_path: Path) -> None:
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            rows = [await h.mes.submit("polish wp-alu-2"),
+                    await h.mes.submit("drill a hole into wp-alu-2")]
+            seen = set()
+            for _ in range(400):
+                seen.add(h.store.order(rows[1]["id"])["state"])
+                if h.store.order(rows[1]["id"])["state"] in ("done", "refused"):
+                    break
+                await asyncio.sleep(0.01)
+            assert "waiting" in seen
+            first = await h.mes.wait(rows[0]["id"], timeout_s=60)
+            second = await h.mes.wait(rows[1]["id"], timeout_s=60)
+            assert first["state"] == "done"
+            # the piece came back polished: a named piece may be reworked
+            assert second["state"] == "done", second["reason"]
+            assert sorted(h.plant.state.workpieces["wp-alu-2"].features) == ["drilled", "polished"]
+    run(go())
+
+
+def test_an_order_as_json_runs_and_a_bad_one_is_refused_before_anything(tmp_path: Path
+                                                                        ) -> None:
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            good = Order(products=[ProductOrder(material="steel", features={
+                "drilled": {"diameter_mm": 8}, "coated": {"color": "red"}})])
+            detail = await _order(h, order=good)
+            assert detail["state"] == "done", detail["reason"]
+            applied = applied_parameters(h.plant.description, h.plant_calls(),
+                                         detail["workpiece"])
+            assert applied["drilled"]["diameter_mm"] == 8
+            assert applied["coated"]["color"] == "red"
+            before = len(h.store.orders())
+            bad = Order(products=[ProductOrder(material="steel", features={
+                "drilled": {"diameter_mm": 50}})])
+            with pytest.raises(OrderError, match="diameter 50 mm: cnc_1 takes 1–20 mm"):
+                await h.mes.submit(None, order=bad)
+            assert len(h.store.orders()) == before
+    run(go())
