@@ -17,7 +17,9 @@ def test_plan_json_planned_and_refused() -> None:
     res = runner.invoke(app, ["plan", "produce a steel sheet with a hole", "--json"])
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
-    assert set(data) == {"outcome", "steps", "reason", "rounds", "backend"}
+    assert set(data) == {"outcome", "steps", "reason", "rounds", "backend", "kind", "order",
+                         "workpieces"}
+    assert data["order"]["products"][0]["features"] == {"drilled": {}}
     assert data["outcome"] == "planned" and data["backend"] == "planner"
     assert " ".join(s["skill"] for s in data["steps"]) == "S1 T1 I1 T1 M1 T1 I3 T1 S2"
     assert data["steps"][1] == {"skill": "T1", "module": "robotino_7",

@@ -9,6 +9,7 @@ from flexprod.agents.parsing import (
     parse_operator_answer,
     parse_process_answer,
 )
+from flexprod.agents.planner import plan_task
 from flexprod.agents.prompts import (
     manager_examples,
     manager_prompt,
@@ -17,7 +18,6 @@ from flexprod.agents.prompts import (
     operator_prompt,
     repair_prompt,
 )
-from flexprod.agents.planner import plan_task
 from flexprod.agents.types import FunctionalityCall, SkillStep
 from flexprod.agents.verifier import verify_operator, verify_process
 from flexprod.model import PlantDescription, PlantState

@@ -12,13 +12,12 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from mes_helpers import Harness, harness, run
 
 from flexprod.errors import OrderError
 from flexprod.mes.agents import make_agents
 from flexprod.model.order import Order, ProductOrder
 from flexprod.model.skills import applied_parameters
-
-from mes_helpers import Harness, harness, run
 
 
 def _calls(h: Harness, wp: str) -> list[dict[str, Any]]:

@@ -18,7 +18,9 @@ def test_demo_json_makes_the_papers_product() -> None:
     result = runner.invoke(app, ["demo", "--json", "--time-scale", "instant"])
     assert result.exit_code == 0, result.output
     out = json.loads(result.stdout)
-    assert set(out) == {"outcome", "reason", "plan", "workpiece", "makespan_s", "calls"}
+    assert set(out) == {"outcome", "reason", "plan", "workpiece", "makespan_s", "calls",
+                        "kind", "order", "products"}
+    assert [p["id"] for p in out["products"]] == [out["workpiece"]["id"]]
     assert out["outcome"] == "done"
     assert [s["skill"] for s in out["plan"]] == ["S1", "T1", "I1", "T1", "M1", "T1", "I3",
                                                  "T1", "S2"]

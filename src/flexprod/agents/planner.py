@@ -553,9 +553,7 @@ def _steps_text(plant: PlantDescription, wp: WorkpieceState, steps: list[SkillSt
         elif skill.kind == "ship":
             step.explanation = skill.description
         else:
-            extra = ", ".join(f"{k} {v}" for k, v in step.params.items())
-            step.explanation = f"{skill.description} ({mod.name}" + (
-                f"; {extra})" if extra else ")")
+            step.explanation = f"{skill.description} ({mod.name})"
 
 
 def _limits(plant: PlantDescription, req: TaskRequest, wp: WorkpieceState) -> list[str]:

@@ -342,7 +342,7 @@ def _measure_param(mod: ModuleSpec, skill: SkillSpec, m: Measure) -> tuple[str, 
     par = named[0] if named else pars[0]
     factor = unit_of(par.unit)[1]  # type: ignore[index]
     value = round(m.value * m.factor / factor, 6)
-    if par.type == "int" and float(value).is_integer():
+    if float(value).is_integer():  # "8 mm" is 8, not 8.0
         return par.name, int(value)
     return par.name, value
 

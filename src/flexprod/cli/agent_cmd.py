@@ -113,7 +113,9 @@ def prompt_operator(
 
 
 def plan_command(
-    task: Annotated[str, typer.Argument(help="the task in words")],
+    task: Annotated[str | None, typer.Argument(help="the task in words")] = None,
+    order_file: Annotated[Path | None, typer.Option(
+        "--order", help="an order as JSON (a file, or - for stdin) instead of words")] = None,
     agent: Annotated[str | None, typer.Option("--agent", help="planner | openai:MODEL | "
                                               "llamacpp:PATH.gguf (default: $FLEXPROD_AGENT "
                                               "or planner)")] = None,
@@ -122,43 +124,88 @@ def plan_command(
     plant: PlantOpt = None, aas: AasOpt = None,
     control_url: ControlOpt = "http://127.0.0.1:5010",
 ) -> None:
-    """Plan a task: the verified process plan (exit 0), or the refusal (exit 2)."""
+    """Plan a task (or an order as JSON): the verified plan of every workpiece (exit 0), or
+    the refusal (exit 2)."""
+    from rich.markup import escape
+
+    from flexprod.agents.manager import ManagerAgent
+    from flexprod.cli.mes_cmd import read_order_file
+    from flexprod.model.order import order_text
+
+    order = read_order_file(order_file) if order_file is not None else None
+    if order is None:
+        require_task(task or "")
+    text = task or (order.task if order is not None and order.task else "the order")
+    try:
+        twin, state = _load(plant, aas, control_url)
+        manager = ManagerAgent(agent or os.environ.get("FLEXPROD_AGENT"), max_rounds=rounds)
+        plans = manager.plan_order(text, twin, state, order)
+    except FlexprodError as exc:
+        fail(exc)
+    first = plans[0]
+    understood = order_text(twin.description, first.order) if first.order else None
+    if as_json:
+        print_json({"outcome": first.outcome, "reason": first.reason, "kind": first.kind,
+                    "order": first.order.model_dump(mode="json") if first.order else None,
+                    "steps": _steps_json(first) if first.outcome == "planned" else [],
+                    "workpieces": [{"workpiece": p.workpiece, "steps": _steps_json(p)}
+                                   for p in plans if p.outcome == "planned"],
+                    "rounds": first.rounds, "backend": first.backend})
+    else:
+        if understood:
+            console.print(f"Understood: {escape(understood)}", highlight=False)
+        if first.outcome == "planned":
+            for p in plans:
+                console.print(_plan_table(text, p))
+        else:
+            console.print(f"[bold yellow]refused:[/] {escape(first.reason or '')}",
+                          highlight=False)
+    if first.outcome != "planned":
+        raise typer.Exit(EXIT_REFUSED)
+
+
+def _steps_json(plan: Any) -> list[dict[str, Any]]:
+    return [{"skill": s.skill, "module": s.module, "params": s.params} for s in plan.steps]
+
+
+def _plan_table(task: str, result: Any) -> Any:
+    """The plan of one workpiece as a table (parameters beside each skill)."""
     from rich.markup import escape
     from rich.table import Table
 
-    from flexprod.agents.manager import plan
+    table = Table(title=f"{escape(short(task))}  [dim](workpiece {result.workpiece}, "
+                  f"{len(result.steps)} steps, {result.backend}, {result.rounds} round(s))[/]")
+    table.add_column("#", justify="right")
+    table.add_column("skill")
+    table.add_column("module")
+    table.add_column("params")
+    table.add_column("explanation")
+    for i, s in enumerate(result.steps, start=1):
+        params = ", ".join(f"{k}={v}" for k, v in s.params.items())
+        table.add_row(str(i), s.skill, s.module, escape(params), escape(s.explanation))
+    return table
 
-    require_task(task)
+
+order_app = typer.Typer(name="order", no_args_is_help=True,
+                        help="Orders as data: their JSON Schema for a plant.")
+
+
+@order_app.command("schema")
+def order_schema_command(plant: PlantOpt = None, aas: AasOpt = None,
+                         control_url: ControlOpt = "http://127.0.0.1:5010") -> None:
+    """Print the JSON Schema of an order for the plant (features, parameters, ranges,
+    units and enum values from the twin)."""
+    from flexprod.model.order import order_schema
+
     try:
-        twin, state = _load(plant, aas, control_url)
-        result = plan(task, twin, state, agent or os.environ.get("FLEXPROD_AGENT"),
-                      max_rounds=rounds)
+        twin, _ = _load(plant, aas, control_url)
     except FlexprodError as exc:
         fail(exc)
-    if as_json:
-        print_json({"outcome": result.outcome,
-                    "steps": [{"skill": s.skill, "module": s.module, "params": s.params}
-                              for s in result.steps],
-                    "reason": result.reason, "rounds": result.rounds,
-                    "backend": result.backend})
-    elif result.outcome == "planned":
-        table = Table(title=f"{escape(short(task))}  [dim](workpiece {result.workpiece}, "
-                      f"{len(result.steps)} steps, {result.backend}, "
-                      f"{result.rounds} round(s))[/]")
-        table.add_column("#", justify="right")
-        table.add_column("skill")
-        table.add_column("module")
-        table.add_column("explanation")
-        for i, s in enumerate(result.steps, start=1):
-            table.add_row(str(i), s.skill, s.module, s.explanation)
-        console.print(table)
-    else:
-        console.print(f"[bold yellow]refused:[/] {escape(result.reason or '')}", highlight=False)
-    if result.outcome != "planned":
-        raise typer.Exit(EXIT_REFUSED)
+    print_json(order_schema(twin.description))
 
 
 def register(app: typer.Typer) -> None:
     """Add this layer's commands to the main app."""
     app.add_typer(prompt_app, name="prompt")
+    app.add_typer(order_app, name="order")
     app.command("plan")(plan_command)

@@ -42,8 +42,31 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="print only the machine-re
 
 
 def _result_json(summary: dict[str, Any]) -> dict[str, Any]:
-    keys = ("outcome", "reason", "plan", "workpiece", "makespan_s", "calls")
-    return {k: summary.get(k) for k in keys}
+    keys = ("outcome", "reason", "kind", "plan", "workpiece", "products", "makespan_s",
+            "calls")
+    return {k: summary.get(k) for k in keys} | {"order": summary.get("understood")}
+
+
+def read_order_file(path: Path) -> Any:
+    """An order from a JSON file (``-``: standard input), checked for its shape."""
+    import json
+    import sys
+
+    from pydantic import ValidationError
+
+    from flexprod.model.order import Order
+
+    try:
+        text = sys.stdin.read() if str(path) == "-" else path.read_text(encoding="utf-8")
+        return Order.model_validate(json.loads(text))
+    except OSError as exc:
+        fail(f"{path}: cannot read the order ({exc.strerror})")
+    except json.JSONDecodeError as exc:
+        fail(f"{path}: not valid JSON: line {exc.lineno}, column {exc.colno}: {exc.msg}")
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(x) for x in err["loc"]) or "(top)"
+        fail(f"{path}: {where}: {err['msg']}")
 
 
 def _plan_table(detail: dict[str, Any]) -> Table:
@@ -60,21 +83,31 @@ def _plan_table(detail: dict[str, Any]) -> Table:
     return table
 
 
-def _workpiece_table(summary: dict[str, Any]) -> Table:
+def _workpiece_table(summary: dict[str, Any], title: str = "Final workpiece") -> Table:
     wp = summary.get("workpiece") or {}
     loc = wp.get("location") or {}
     where = (f"{loc.get('module')}/{loc.get('place')}" if loc.get("module")
              else str(loc.get("place") or "unknown"))
-    table = Table(title="Final workpiece", title_justify="left", show_header=False)
+    table = Table(title=title, title_justify="left", show_header=False)
     table.add_column("field", style="bold")
     table.add_column("value")
     for key, value in (("id", wp.get("id")), ("material", wp.get("material")),
                        ("shape", wp.get("shape")),
-                       ("features", ", ".join(wp.get("features") or []) or "none"),
+                       ("features", _features_text(wp)),
                        ("checks", ", ".join(wp.get("checks") or []) or "none"),
                        ("location", where)):
         table.add_row(key, "unknown" if value is None else str(value))
     return table
+
+
+def _features_text(wp: dict[str, Any]) -> str:
+    """``drilled (diameter_mm 8), coated (color red)``: the features with their parameters."""
+    params = wp.get("feature_params") or {}
+    out = []
+    for feature in wp.get("features") or []:
+        values = ", ".join(f"{k} {v}" for k, v in (params.get(feature) or {}).items())
+        out.append(feature + (f" ({values})" if values else ""))
+    return ", ".join(out) or "none"
 
 
 def _answer_text(resp: Any) -> str:
@@ -88,9 +121,11 @@ def _answer_text(resp: Any) -> str:
     return str(message)
 
 
-def follow_order(mes_url: str, task: str, workpiece: str | None, *, quiet: bool,
-                 poll_s: float = 0.05, timeout_s: float = 3600.0) -> dict[str, Any]:
-    """Send a task to an MES, print its progress as it happens, return its summary."""
+def follow_order(mes_url: str, task: str | None, workpiece: str | None, *, quiet: bool,
+                 poll_s: float = 0.05, timeout_s: float = 3600.0,
+                 order: Any = None) -> dict[str, Any]:
+    """Send a task (or an order as data) to an MES, print its progress as it happens,
+    return its summary."""
     import httpx
 
     from flexprod.errors import MesError
@@ -101,12 +136,17 @@ def follow_order(mes_url: str, task: str, workpiece: str | None, *, quiet: bool,
 
     try:
         with httpx.Client(base_url=mes_url, timeout=30.0) as client:
-            resp = client.post("/orders", json={"task": task, "workpiece": workpiece})
+            body: dict[str, Any] = {"workpiece": workpiece}
+            if order is not None:
+                body["order"] = order.model_dump(mode="json", exclude_none=True)
+            else:
+                body["task"] = task
+            resp = client.post("/orders", json=body)
             if resp.status_code != 201:
                 raise MesError(f"the MES at {mes_url} did not take the order: "
                                f"{_answer_text(resp)}")
             order_id = resp.json()["id"]
-            show(f"Order {order_id}: {task}", "bold")
+            show(f"Order {order_id}: {resp.json()['task']}", "bold")
             since, shown_plan = 0, False
             deadline = time.monotonic() + timeout_s
             while True:
@@ -115,9 +155,11 @@ def follow_order(mes_url: str, task: str, workpiece: str | None, *, quiet: bool,
                     since = max(since, ev["id"])
                     if ev["kind"] == "plan" and ev["source"] == "manager" and not shown_plan:
                         shown_plan = True
+                        detail = client.get(f"/orders/{order_id}").json()
+                        if detail.get("understood"):
+                            show(f"Understood: {detail['understood']}", "bold cyan")
                         show(ev["message"])
-                        if not quiet:
-                            detail = client.get(f"/orders/{order_id}").json()
+                        if not quiet and detail["steps"]:
                             console.print(_plan_table(detail))
                         continue
                     if ev["kind"] == "plant":
@@ -142,8 +184,11 @@ def follow_order(mes_url: str, task: str, workpiece: str | None, *, quiet: bool,
         raise MesError(f"cannot reach the MES at {mes_url}: {exc}") from exc
     summary: dict[str, Any] = detail["summary"]
     if not quiet:
-        if summary.get("workpiece"):
-            console.print(_workpiece_table(summary))
+        products = summary.get("products") or []
+        for product in products:
+            console.print(_workpiece_table({"workpiece": product},
+                                           "Final workpiece" if len(products) == 1
+                                           else f"Workpiece {product['id']}"))
         style = "bold green" if summary["outcome"] == "done" else "bold red"
         console.print(f"Outcome: {summary['outcome']}"
                       + (f" — {summary['reason']}" if summary.get("reason") else "")
@@ -179,6 +224,9 @@ def register(app: typer.Typer) -> None:
     @app.command()
     def demo(
         task: Annotated[str, typer.Argument(help="what to produce")] = DEFAULT_TASK,
+        order_file: Annotated[Path | None, typer.Option(
+            "--order", help="an order as JSON (a file, or - for stdin) instead of words")]
+        = None,
         agent: AgentOpt = None,
         time_scale: Annotated[str, typer.Option(
             "--time-scale", help="instant, realtime or a speed factor")] = "100",
@@ -191,7 +239,9 @@ def register(app: typer.Typer) -> None:
         """Start plant, AAS server and MES on loopback and carry out one task end to end."""
         from flexprod.stack import Stack
 
-        require_task(task)
+        order = read_order_file(order_file) if order_file is not None else None
+        if order is None:
+            require_task(task)
         try:
             stack = Stack(plant=plant, time_scale=time_scale, agent=agent)
             urls = stack.start()
@@ -206,7 +256,8 @@ def register(app: typer.Typer) -> None:
                 console.print(f"  agent backend           {stack.mes.agents.backend}"  # type: ignore[union-attr]
                               f"   time scale {time_scale}")
             try:
-                summary = follow_order(urls.mes_url, task, workpiece, quiet=json_out)
+                summary = follow_order(urls.mes_url, task, workpiece, quiet=json_out,
+                                       order=order)
             except FlexprodError as exc:
                 fail(exc)
             if json_out:
@@ -220,16 +271,21 @@ def register(app: typer.Typer) -> None:
 
     @app.command()
     def run(
-        task: Annotated[str, typer.Argument(help="what to produce")],
+        task: Annotated[str | None, typer.Argument(help="what to produce")] = None,
+        order_file: Annotated[Path | None, typer.Option(
+            "--order", help="an order as JSON (a file, or - for stdin) instead of words")]
+        = None,
         mes: Annotated[str, typer.Option("--mes", help="base URL of a running MES")] =
         "http://127.0.0.1:5030",
         workpiece: Annotated[str | None, typer.Option(help="the workpiece to use")] = None,
         json_out: JsonOpt = False,
     ) -> None:
-        """Send a task to a running system and follow it to the end."""
-        require_task(task)
+        """Send a task (or an order as JSON) to a running system and follow it to the end."""
+        order = read_order_file(order_file) if order_file is not None else None
+        if order is None:
+            require_task(task or "")
         try:
-            summary = follow_order(mes, task, workpiece, quiet=json_out)
+            summary = follow_order(mes, task, workpiece, quiet=json_out, order=order)
         except FlexprodError as exc:
             fail(exc)
         if json_out:

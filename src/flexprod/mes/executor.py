@@ -248,6 +248,11 @@ class Mes:
                           for j in jobs]
         detail["workpieces"] = [p["id"] for p in detail["summary"]["products"]]
         detail["kind"] = detail.get("refusal_kind")
+        detail["understood"] = None
+        if detail.get("order"):
+            with contextlib.suppress(ValueError):
+                detail["understood"] = order_text(self.twin.description,
+                                                  Order.model_validate(detail["order"]))
         return detail
 
     async def cancel(self, order_id: int) -> dict[str, Any]:
@@ -366,7 +371,8 @@ class Mes:
 
     def _finish(self, order_id: int, state: str, reason: str | None) -> None:
         self.store.set_state(order_id, state, reason)  # type: ignore[arg-type]
-        text = f"Order {order_id} {state}" + (f": {reason}" if reason else ".")
+        what = "Job" if self.store.order(order_id)["kind"] == "job" else "Order"
+        text = f"{what} {order_id} {state}" + (f": {reason}" if reason else ".")
         self._emit(order_id, "mes", state, text if text.endswith(".") else text + ".")
 
     async def _until_an_order_ends(self, order_id: int) -> None:
