@@ -8,6 +8,7 @@ and its event log.
 from __future__ import annotations
 
 import asyncio
+import time
 from pathlib import Path
 from typing import Any
 
@@ -153,4 +154,69 @@ def test_an_order_as_json_runs_and_a_bad_one_is_refused_before_anything(tmp_path
             with pytest.raises(OrderError, match="diameter 50 mm: cnc_1 takes 1–20 mm"):
                 await h.mes.submit(None, order=bad)
             assert len(h.store.orders()) == before
+    run(go())
+
+
+def test_orders_over_the_api(tmp_path: Path) -> None:
+    import httpx as _httpx
+    from fastapi.testclient import TestClient
+    from mes_helpers import CONTROL
+
+    from flexprod.mes.api import create_mes_app
+    from flexprod.mes.executor import Mes
+    from flexprod.mes.store import OrderStore
+    from flexprod.model import load_description
+    from flexprod.plant.service import create_control_app
+    from flexprod.plant.simulator import SimulatedPlant
+    from flexprod.twin.view import twin_from_description
+
+    desc = load_description()
+    sim = SimulatedPlant(desc)
+    http = _httpx.AsyncClient(transport=_httpx.ASGITransport(app=create_control_app(sim)),
+                              base_url=CONTROL)
+    mes = Mes(OrderStore(tmp_path / "mes.db"), twin_from_description(desc, CONTROL),
+              make_agents("planner"), http=http)
+    with TestClient(create_mes_app(mes)) as client:
+        schema = client.get("/orders/schema").json()
+        drilled = schema["$defs"]["ProductOrder"]["properties"]["features"]["properties"][
+            "drilled"]["properties"]["diameter_mm"]
+        assert (drilled["minimum"], drilled["maximum"], drilled["x-unit"]) == (1, 20, "mm")
+        bad = client.post("/orders", json={"order": {"products": [
+            {"material": "steel", "features": {"drilled": {"diameter_mm": 50}}}]}})
+        assert bad.status_code == 422 and bad.json()["error"]["type"] == "order"
+        assert "cnc_1 takes 1–20 mm" in bad.json()["error"]["message"]
+        both = client.post("/orders", json={"task": "drill a steel sheet", "order": {
+            "products": [{"material": "steel", "features": {"drilled": {}}}]}})
+        assert both.status_code == 422
+        assert client.get("/orders").json() == []  # nothing was stored
+        made = client.post("/orders", json={"order": {"products": [
+            {"quantity": 2, "material": "wood", "features": {"coated": {"color": "green"}}}]}})
+        assert made.status_code == 201
+        order_id = made.json()["id"]
+        for _ in range(3000):
+            body = client.get(f"/orders/{order_id}").json()
+            if body["state"] in ("done", "failed", "held", "refused"):
+                break
+            time.sleep(0.01)
+        assert body["state"] == "done", body["reason"]
+        assert len(body["workpieces"]) == 2 and len(body["jobs"]) == 2
+        assert [o["id"] for o in client.get("/orders").json()] == [order_id]  # jobs hidden
+        for product in body["summary"]["products"]:
+            assert product["feature_params"]["coated"]["color"] == "green"
+        assert body["understood"] == "2 × wood · coated green · to storage_1"
+    run(http.aclose())
+    mes.store.close()
+
+
+def test_under_load_an_order_waits_then_is_refused_when_the_stock_was_used(tmp_path: Path
+                                                                           ) -> None:
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            rows = [await h.mes.submit("produce a steel sheet with a hole") for _ in range(4)]
+            details = [await h.mes.wait(r["id"], timeout_s=120) for r in rows]
+            states = [d["state"] for d in details]
+            assert states == ["done", "done", "done", "refused"], [d["reason"] for d in details]
+            events = [e["kind"] for e in h.store.events(rows[3]["id"])]
+            assert "waiting" in events  # it waited while the steel was claimed
+            assert details[3]["kind"] == "stock"
     run(go())
