@@ -22,6 +22,7 @@ from flexprod.agents.verifier import verify_process
 from flexprod.errors import ParseError
 from flexprod.model.description import PlantDescription
 from flexprod.model.order import Order, product_text
+from flexprod.model.skills import MOVER_KINDS
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant
 
@@ -76,7 +77,7 @@ def complete_steps(plant: PlantDescription, state: PlantState, parsed: ParsedPro
                 nxt = next(((s, m) for s, m in resolved[i + 1:] if m is not None), None)
                 nmod = plant.module(nxt[1]) if nxt and nxt[1] else None
                 nskill = nmod.skill(nxt[0]) if nmod and nxt else None
-                if nskill is not None and nskill.kind not in ("transport", "ship"):
+                if nskill is not None and nskill.kind not in MOVER_KINDS:
                     params["to"] = nmod.id  # type: ignore[union-attr]
                 else:
                     named = [m for m in _mentions(plant, ps.explanation) if m != loc]

@@ -31,8 +31,8 @@ from flexprod.model.description import (
     PlantDescription,
     SkillSpec,
 )
-from flexprod.model.expressions import PlaceRef
-from flexprod.model.semantics import apply_call, handover_ready
+from flexprod.model.semantics import apply_call
+from flexprod.model.skills import step_done
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant
 
@@ -73,31 +73,9 @@ def goal_test(plant: PlantDescription, state: PlantState,
     wp_id = workpiece_of(plant, state, step)
     if wp_id is None:
         raise PlanRefused(f"{step.skill} on {step.module}: there is no workpiece to work on")
-    kind = skill.kind
-    if kind == "retrieve":
-        where = PlaceRef(mod.id, mod.working_place)
-        return lambda s: s.location(wp_id) == where
-    if kind == "store":
-        slots = {PlaceRef(mod.id, p.name) for p in mod.places[1:]}
-        return lambda s: s.location(wp_id) in slots
-    if kind == "transport":
-        dest = plant.module(str(step.params.get("to")))
-        if dest is None:
-            raise PlanRefused(f"{step.skill}: unknown destination {step.params.get('to')!r}")
-        where = PlaceRef(dest.id, dest.working_place)
-        return lambda s: s.location(wp_id) == where
-    if kind == "ship":
-        return lambda s: wp_id in s.outside
-    feats, checks = set(skill.adds_features), set(skill.adds_checks)
-    where = PlaceRef(mod.id, mod.working_place)
-
-    def done(s: PlantState) -> bool:
-        if s.location(wp_id) != where:
-            return False
-        wp = s.workpieces[wp_id]
-        return (feats <= set(wp.features) and checks <= set(wp.checks)
-                and handover_ready(plant, s, mod.id))
-
+    done = step_done(plant, mod, skill, step.params, wp_id)
+    if done is None:
+        raise PlanRefused(f"{step.skill}: unknown destination {step.params.get('to')!r}")
     return done
 
 

@@ -25,6 +25,7 @@ from flexprod.model.description import ModuleSpec, PlantDescription, SkillSpec
 from flexprod.model.order import Order, ProductOrder, resolve_destination
 from flexprod.model.semantics import skill_applicable
 from flexprod.model.skills import (
+    MOVER_KINDS,
     destination_parameter,
     material_limit_reason,
     order_parameters,
@@ -289,7 +290,7 @@ def _representatives(plant: PlantDescription, state: PlantState | None) -> list[
     """One module per kind of work (the first with a free working place, else the first)."""
     groups: dict[str, list[ModuleSpec]] = {}
     for mod in plant.modules:
-        if any(s.kind not in ("transport", "ship") for s in mod.skills):
+        if any(s.kind not in MOVER_KINDS for s in mod.skills):
             groups.setdefault(_signature(mod), []).append(mod)
     out = []
     for mods in groups.values():

@@ -24,6 +24,7 @@ from flexprod.agents.types import FunctionalityCall, SkillStep
 from flexprod.errors import AgentError
 from flexprod.model.description import ModuleSpec, PlantDescription, SkillSpec
 from flexprod.model.semantics import initial_state, skill_applicable
+from flexprod.model.skills import MOVER_KINDS
 from flexprod.model.state import PlantState, WorkpieceState
 from flexprod.twin import render
 from flexprod.twin.view import TwinPlant
@@ -176,7 +177,7 @@ def _example_step(twin: TwinPlant, mod: ModuleSpec, skill: SkillSpec
     if wp_id is None:
         return None
     work = [m for m in plant.modules if any(s.kind in ("process", "check") for s in m.skills)]
-    if skill.kind in ("transport", "ship"):
+    if skill.kind in MOVER_KINDS:
         if not work:
             return None
         src = work[-1]
@@ -238,7 +239,7 @@ def default_request(twin: TwinPlant, module_id: str, skill_id: str
     if made is None:
         return None
     step, state = made
-    if skill.kind in ("transport", "ship"):
+    if skill.kind in MOVER_KINDS:
         store = _storage(plant)
         process = [m for m in plant.modules if any(s.kind == "process" for s in m.skills)]
         if store is None or not process:

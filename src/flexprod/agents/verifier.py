@@ -41,6 +41,7 @@ from flexprod.model.semantics import (
     validate_params,
 )
 from flexprod.model.skills import (
+    MOVER_KINDS,
     destination_parameter,
     material_limit_reason,
     order_parameters,
@@ -274,7 +275,7 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
             dmod = plant.module(str(dst))
             if dst == src:
                 out.append(f"{tag}: transports from {src} to the same module")
-            elif dmod is not None and all(s.kind in ("transport", "ship") for s in dmod.skills):
+            elif dmod is not None and all(s.kind in MOVER_KINDS for s in dmod.skills):
                 out.append(f"{tag}: the destination {dst} is not a production module")
             loc = str(dst)
         elif kind == "ship":

@@ -14,7 +14,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from flexprod.model.description import ModuleSpec, PlantDescription, SkillSpec
+from flexprod.model.expressions import PlaceRef
 from flexprod.model.semantics import skill_applicable
+from flexprod.model.skills import MOVER_KINDS, destinations, material_limit_reason
 from flexprod.model.state import OUTSIDE, PlantState
 
 __all__ = ["SkillRun", "simulate_plan"]
@@ -110,7 +112,7 @@ def simulate_plan(plant: PlantDescription, state: PlantState, steps: list[dict[s
             if product is None:
                 return fail(i, f"{skill_id}: no workpiece has been retrieved")
             here, place = _where(st, product)
-            if skill.kind in ("transport", "ship"):
+            if skill.kind in MOVER_KINDS:
                 frm = str(params.get("from") or here)
                 if here != frm or place != (plant.module(frm).working_place  # type: ignore[union-attr]
                                             if plant.module(frm) else None):
@@ -136,16 +138,16 @@ def simulate_plan(plant: PlantDescription, state: PlantState, steps: list[dict[s
                     return fail(i, f"{skill_id}: the workpiece is at {here}/{place}, "
                                    f"not at {mod.id}")
                 wp = st.workpieces[product]
-                if skill.material_limit is not None:
-                    allowed = mod.material_limits.get(skill.material_limit, [])
-                    if wp.material not in allowed:
-                        return fail(i, f"{skill_id}: {wp.material} is not allowed "
-                                       f"({', '.join(allowed)})")
+                limit = material_limit_reason(mod, skill, wp.material)
+                if limit is not None:
+                    return fail(i, f"{skill_id}: {limit}")
                 failed = skill_applicable(skill, wp, params)
                 if failed:
                     return fail(i, f"{skill_id}: {'; '.join(failed)}")
                 if skill.kind == "store":
-                    free = [p.name for p in mod.places[1:] if st.places[mod.id][p.name] is None]
+                    where = destinations(plant, mod, skill, params) or frozenset()
+                    free = [p.name for p in mod.places[1:] if PlaceRef(mod.id, p.name) in where
+                            and st.places[mod.id][p.name] is None]
                     if not free:
                         return fail(i, f"{skill_id}: {mod.id} has no free place")
                     src, dst = move(mod.id, free[0])

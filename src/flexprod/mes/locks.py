@@ -34,10 +34,10 @@ from typing import Any, Protocol
 
 from flexprod.errors import MesError
 from flexprod.model.description import PlantDescription
+from flexprod.model.skills import MOVER_KINDS
 
 __all__ = ["AdmissionGate", "ModuleLocks", "Route", "is_safe", "module_roles", "route_of"]
 
-MOVER_KINDS = frozenset({"transport", "ship"})
 
 
 class StepLike(Protocol):

@@ -17,7 +17,7 @@ drilling call requires ``tool == 'drill'``).
 from __future__ import annotations
 
 import ast
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,8 +30,9 @@ from flexprod.model.description import (
     RuleSpec,
     SkillSpec,
 )
-from flexprod.model.expressions import parse_condition, parse_effect
-from flexprod.model.state import OUTSIDE, WorkpieceState
+from flexprod.model.expressions import PlaceRef, parse_condition, parse_effect
+from flexprod.model.semantics import handover_ready
+from flexprod.model.state import OUTSIDE, PlantState, WorkpieceState
 
 __all__ = [
     "MOVER_KINDS",
@@ -39,6 +40,7 @@ __all__ = [
     "applied_parameters",
     "call_meaning",
     "destination_parameter",
+    "destinations",
     "feature_parameters",
     "is_mover",
     "material_limit_reason",
@@ -46,6 +48,7 @@ __all__ = [
     "rule_applies",
     "skills_adding",
     "slot_names",
+    "step_done",
     "step_parameters",
     "storage_modules",
 ]
@@ -266,3 +269,51 @@ def applied_parameters(plant: PlantDescription, events: Iterable[dict[str, Any]]
                         values[key] = value
             out[feature] = values
     return out
+
+
+# --- where a skill leaves the workpiece ---------------------------------------------------------
+
+
+def destinations(plant: PlantDescription, mod: ModuleSpec, skill: SkillSpec,
+                 params: dict[str, Any]) -> frozenset[PlaceRef] | None:
+    """The places a step of this skill may leave its workpiece in (``None``: unknown module
+    in the step). ``retrieve`` → the module's working place; ``store`` → the slot the step
+    names, else any slot; ``transport`` → the working place of ``to``; ``ship`` → outside;
+    ``check`` and ``process`` → where it is worked on, the module's working place."""
+    kind = skill.kind
+    if kind == "store":
+        dest = destination_parameter(mod, skill)
+        slot = params.get(dest.name) if dest is not None else None
+        names = [str(slot)] if slot is not None else slot_names(mod)
+        return frozenset(PlaceRef(mod.id, n) for n in names)
+    if kind == "transport":
+        to = plant.module(str(params.get("to")))
+        return None if to is None else frozenset({PlaceRef(to.id, to.working_place)})
+    if kind == "ship":
+        return frozenset({PlaceRef(None, OUTSIDE)})
+    return frozenset({PlaceRef(mod.id, mod.working_place)})
+
+
+def step_done(plant: PlantDescription, mod: ModuleSpec, skill: SkillSpec,
+              params: dict[str, Any], wp_id: str) -> Callable[[PlantState], bool] | None:
+    """A predicate on states: has a step of this skill been carried out on ``wp_id``? The
+    workpiece is at one of the skill's :func:`destinations`; for ``check`` and ``process``
+    it has what the skill adds and the module may hand it over again."""
+    where = destinations(plant, mod, skill, params)
+    if where is None:
+        return None
+    feats, checks = set(skill.adds_features), set(skill.adds_checks)
+    works = skill.kind in ("check", "process")
+
+    def done(state: PlantState) -> bool:
+        if wp_id in state.outside:
+            return PlaceRef(None, OUTSIDE) in where
+        if state.location(wp_id) not in where:
+            return False
+        if not works:
+            return True
+        wp = state.workpieces[wp_id]
+        return (feats <= set(wp.features) and checks <= set(wp.checks)
+                and handover_ready(plant, state, mod.id))
+
+    return done
