@@ -181,3 +181,14 @@ def test_the_understood_line(twin: TwinPlant, state: PlantState) -> None:
     assert got.order is not None
     assert order_text(twin.description, got.order) == \
         "2 × steel sheet · drilled (diameter 8 mm) · coated red · to storage_1"
+
+
+def test_prompts_show_the_orders_parameters(twin: TwinPlant, state: PlantState) -> None:
+    from flexprod.agents.prompts import operator_prompt
+
+    plan = plan_task_order("drill a 12 mm hole in a steel sheet and store it in slot B8",
+                           twin, state).plans[0]
+    drill = next(s for s in plan.steps if s.skill == "M1")
+    assert "diameter_mm: 12" in operator_prompt(twin, drill, state).rsplit("Input:", 1)[1]
+    store = plan.steps[-1]
+    assert "slot: B8" in operator_prompt(twin, store, state).rsplit("Input:", 1)[1]

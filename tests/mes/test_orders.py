@@ -220,3 +220,17 @@ def test_under_load_an_order_waits_then_is_refused_when_the_stock_was_used(tmp_p
             assert "waiting" in events  # it waited while the steel was claimed
             assert details[3]["kind"] == "stock"
     run(go())
+
+
+def test_the_event_log_shows_the_parameters(tmp_path: Path) -> None:
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            detail = await _order(h, "drill a 12 mm hole 3 mm deep into a steel sheet and "
+                                     "coat it blue")
+            assert detail["state"] == "done", detail["reason"]
+            texts = [e["message"] for e in h.plant_calls()]
+            assert any("hole of 12 mm, 3 mm deep" in t for t in texts), texts
+            assert any("coated wp-steel-1 in blue" in t for t in texts), texts
+            mes_log = [e["message"] for e in detail["events"]]
+            assert any("hole of 12 mm" in t for t in mes_log)
+    run(go())

@@ -188,7 +188,7 @@ modules:
             duration_s: 20
           - name: test_quality
             description: test the quality of the product so that it meets the specification
-            message: "{module} has tested the quality of {workpiece}."
+            message: "{module} has tested the quality of {workpiece} (tolerance {tolerance_mm} mm)."
             parameters:
               - {name: tolerance_mm, type: float, minimum: 0.01, maximum: 1.0, default: 0.1, unit: mm, required: false, description: "the allowed deviation"}
             preconditions:
@@ -430,7 +430,7 @@ modules:
         functionalities:
           - name: drill
             description: drill a hole into the clamped workpiece
-            message: "{module} has drilled a hole into {workpiece}."
+            message: "{module} has drilled a hole of {diameter_mm} mm, {depth_mm} mm deep, into {workpiece}."
             parameters:
               - {name: diameter_mm, type: float, minimum: 1, maximum: 20, default: 6, required: false, unit: mm, description: "the hole diameter"}
               - {name: depth_mm, type: float, minimum: 0.5, maximum: 50, default: 5, required: false, unit: mm, description: "the hole depth"}
@@ -443,7 +443,7 @@ modules:
             duration_s: 40
           - name: mill
             description: mill the clamped workpiece to a contour (for example a nameplate)
-            message: "{module} has milled {workpiece}."
+            message: "{module} has milled {workpiece} {depth_mm} mm deep."
             parameters:
               - {name: depth_mm, type: float, minimum: 0.1, maximum: 20, default: 2, required: false, unit: mm, description: "the milling depth"}
             preconditions:
@@ -455,7 +455,7 @@ modules:
             duration_s: 90
           - name: polish
             description: polish the surface of the clamped workpiece
-            message: "{module} has polished {workpiece}."
+            message: "{module} has polished {workpiece} in {passes} passes."
             parameters:
               - {name: passes, type: int, minimum: 1, maximum: 10, default: 2, required: false, description: "the number of polishing passes"}
             preconditions:
@@ -531,7 +531,7 @@ modules:
         functionalities:
           - name: coat
             description: coat the workpiece on the table with the loaded colour
-            message: "{module} has coated {workpiece} in {color}."
+            message: "{module} has coated {workpiece} in {color}, {thickness_um} um thick."
             parameters:
               - {name: thickness_um, type: int, minimum: 10, maximum: 200, default: 50, required: false, unit: um, description: "the coat thickness"}
             preconditions:
@@ -569,7 +569,7 @@ modules:
         functionalities:
           - name: dry
             description: dry the paint on the workpiece
-            message: "{module} has dried the paint on {workpiece}."
+            message: "{module} has dried the paint on {workpiece} for {duration_s} s."
             parameters:
               - {name: duration_s, type: int, minimum: 10, maximum: 600, default: 60, required: false, unit: s, description: "drying time"}
             preconditions:
@@ -632,7 +632,7 @@ modules:
             duration_s: 4
           - name: engrave
             description: engrave (print) a pattern such as a logo into the surface with the laser
-            message: "{module} has engraved the pattern {pattern} into {workpiece}."
+            message: "{module} has engraved the pattern {pattern} into {workpiece} at {power_pct} % power."
             parameters:
               - {name: pattern, type: str, default: logo, required: false, description: "the name of the pattern to engrave"}
               - {name: power_pct, type: int, minimum: 5, maximum: 100, default: 60, required: false, unit: "%", description: "the laser power"}

@@ -239,6 +239,9 @@ def skill_request_text(plant: PlantDescription, skill: SkillSpec,
             extras.append(f"{par.name}: {value}")
     if not any(p.type == "module" and params.get(p.name) is not None for p in skill.parameters):
         text += f": {skill.description}"
+    own = {p.name for p in skill.parameters}
+    # what the order asks of the calls ("color: red", "slot: B8")
+    extras.extend(f"{k}: {v}" for k, v in params.items() if k not in own and v is not None)
     if extras:
         text += f" ({', '.join(extras)})"
     return text + "."
