@@ -234,3 +234,34 @@ def test_the_event_log_shows_the_parameters(tmp_path: Path) -> None:
             mes_log = [e["message"] for e in detail["events"]]
             assert any("hole of 12 mm" in t for t in mes_log)
     run(go())
+
+
+def test_an_order_of_several_workpieces_resumes_after_a_restart(tmp_path: Path) -> None:
+    from flexprod.model import load_description
+    from flexprod.plant.simulator import SimulatedPlant
+
+    plant = SimulatedPlant(load_description())
+
+    async def first() -> int:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner"),
+                           plant=plant) as h:
+            row = await h.mes.submit("make two drilled aluminium sheets")
+            for _ in range(2000):
+                if len(h.plant_calls()) >= 12:
+                    break
+                await asyncio.sleep(0.005)
+            assert h.store.order(row["id"])["state"] == "running"
+            return int(row["id"])
+
+    async def second(order_id: int) -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner"),
+                           plant=plant) as h:
+            detail = await h.mes.wait(order_id, timeout_s=60)
+            assert detail["state"] == "done", detail["reason"]
+            assert sorted(detail["workpieces"]) == ["wp-alu-1", "wp-alu-2"]
+            for wp in detail["workpieces"]:
+                assert plant.state.workpieces[wp].features == ["drilled"]
+            assert len(h.store.orders(jobs=False)) == 1
+
+    order_id = run(first())
+    run(second(order_id))
