@@ -180,6 +180,8 @@ def follow_order(mes_url: str, task: str | None, workpiece: str | None, *, quiet
                     raise MesError(f"order {order_id} did not finish within {timeout_s:g} s")
                 time.sleep(poll_s)
             detail = client.get(f"/orders/{order_id}").json()
+            if not shown_plan and detail.get("understood"):
+                show(f"Understood: {detail['understood']}", "bold cyan")
     except httpx.HTTPError as exc:
         raise MesError(f"cannot reach the MES at {mes_url}: {exc}") from exc
     summary: dict[str, Any] = detail["summary"]

@@ -45,7 +45,7 @@ from flexprod.mes.agents import OrderAgents
 from flexprod.mes.locks import AdmissionGate, ModuleLocks, Route, route_of
 from flexprod.mes.plant_client import CallOutcome, PlantClient
 from flexprod.mes.store import ACTIVE_STATES, TERMINAL_STATES, OrderStore
-from flexprod.model.order import Order, check_order, order_text
+from flexprod.model.order import Order, ProductOrder, check_order, order_text
 from flexprod.model.skills import applied_parameters
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant
@@ -392,7 +392,11 @@ class Mes:
         """The manager's plans for every workpiece of the order (agents without
         ``plan_order`` plan one workpiece from the task)."""
         data = order.get("order")
-        given = Order.model_validate(data) if data and order["kind"] != "job" else None
+        given = None
+        if data and order["kind"] == "job":  # a job planned again after a restart
+            given = Order(products=[ProductOrder.model_validate(data)], task=order["task"])
+        elif data:
+            given = Order.model_validate(data)
         plan_order = getattr(self.agents, "plan_order", None)
         if plan_order is None:
             return [self.agents.plan_task(order["task"], self.twin, view)]
