@@ -192,3 +192,55 @@ def test_prompts_show_the_orders_parameters(twin: TwinPlant, state: PlantState) 
     assert "diameter_mm: 12" in operator_prompt(twin, drill, state).rsplit("Input:", 1)[1]
     store = plan.steps[-1]
     assert "slot: B8" in operator_prompt(twin, store, state).rsplit("Input:", 1)[1]
+
+
+def test_a_new_module_with_new_parameters_needs_no_code() -> None:
+    """A deburring module whose brush takes a grit (enum) and a pressure (bar): read from
+    words, carried by the plan, passed to the call, in the published schema."""
+    import copy
+
+    import yaml
+
+    from flexprod.model import initial_state
+    from flexprod.model.description import parse_description, reference_plant_path
+    from flexprod.model.order import order_schema
+    from flexprod.twin.view import twin_from_description
+
+    data = copy.deepcopy(yaml.safe_load(reference_plant_path().read_text()))
+    data["features"].append({"name": "deburred", "description": "the edges are deburred"})
+    data["modules"].append({
+        "id": "deburring_1", "name": "deburring module", "kind": "deburring",
+        "description": "A brush station that removes burrs from the edges.",
+        "position": {"x": 9.0, "y": 0.0}, "places": [{"name": "port"}],
+        "components": [{"id": "deburr_brush_001", "name": "brush", "kind": "brush",
+                        "functionalities": [{
+                            "name": "deburr", "description": "deburr the edges",
+                            "parameters": [
+                                {"name": "grit", "type": "enum", "enum": ["fine", "coarse"],
+                                 "default": "fine", "required": False},
+                                {"name": "pressure_mm", "type": "float", "minimum": 0.5,
+                                 "maximum": 4, "unit": "mm", "required": False,
+                                 "description": "the brush depth"}],
+                            "preconditions": [{"expr": "holds('port')"}],
+                            "effects": [{"expr": "add_feature('deburred')"}],
+                            "duration_s": 30}]}],
+        "skills": [{"id": "D1", "name": "deburring", "description": "deburr the edges",
+                    "kind": "process", "keywords": ["deburr", "deburred", "edges"],
+                    "realised_by": ["deburr"], "adds_features": ["deburred"]}],
+    })
+    desc = parse_description(data)
+    twin = twin_from_description(desc, "http://127.0.0.1:5010")
+    state = initial_state(desc)
+    plan = plan_task_order("deburr a steel sheet with coarse grit, 2 mm deep", twin, state)
+    assert plan.planned, plan.reason
+    step = next(s for s in plan.plans[0].steps if s.skill == "D1")
+    assert step.params == {"grit": "coarse", "pressure_mm": 2}
+    cur = state.copy()
+    cur.places["storage_1"]["A1"] = None
+    cur.places["deburring_1"]["port"] = "wp-steel-1"
+    calls = search_calls(twin, cur, step)
+    assert [c.params for c in calls] == [{"grit": "coarse", "pressure_mm": 2}]
+    props = order_schema(desc)["$defs"]["ProductOrder"]["properties"]["features"]
+    assert props["properties"]["deburred"]["properties"]["grit"]["enum"] == ["fine", "coarse"]
+    refused = plan_task_order("deburr a steel sheet 9 mm deep", twin, state)
+    assert refused.kind == "parameter" and "0.5–4 mm" in (refused.reason or "")
