@@ -37,6 +37,10 @@ def _features(twin: TwinPlant, state: PlantState, task: str) -> list[dict[str, A
      {"coated": {"color": "green", "thickness_um": 80}}),
     ("coat a steel sheet in white and dry it for 2 minutes",
      {"coated": {"color": "white", "duration_s": 120}}),
+    ("drill a 1/4 inch hole into an aluminium sheet", {"drilled": {"diameter_mm": 6.35}}),
+    ("polish an aluminium sheet with 3 passes", {"polished": {"passes": 3}}),
+    ("drill a steel sheet at 3000 rpm", {"drilled": {"rpm": 3000}}),
+    ("coat a steel sheet blue, not with a pattern", {"coated": {"color": "blue"}}),
 ])
 def test_values_and_numbers_become_parameters(twin: TwinPlant, state: PlantState, task: str,
                                               features: dict[str, Any]) -> None:

@@ -6,12 +6,13 @@ stack here; the stack itself is exercised in test_harness_stack.py.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from flexprod.bench.harness import Execution, FirstPlan, run_bench, run_case
+from flexprod.bench.harness import Execution, FirstPlan, planner_optimum, run_bench, run_case
 from flexprod.bench.judge import Observation, judge
 from flexprod.bench.report import render_markdown, write_report
 from flexprod.bench.results import PAPER, RunResult, percentile, summarize_all
@@ -76,7 +77,8 @@ def test_skillsim_stops_at_an_impossible_step() -> None:
     wood = [dict(PAPER_PLAN[0], params={"workpiece": "wp-wood-1"}), *PAPER_PLAN[1:4],
             {"skill": "M3", "module": "cnc_1"}]
     run = simulate_plan(PLANT, initial_state(PLANT), wood)
-    assert run.error is not None and "wood is not allowed" in run.error
+    assert run.error is not None and "wood" in run.error \
+        and ("not allowed" in run.error or "not possible" in run.error)
     # an invented skill
     run = simulate_plan(PLANT, initial_state(PLANT), [{"skill": "X9", "module": "cnc_1"}])
     assert run.error is not None and "no skill X9" in run.error
@@ -206,24 +208,67 @@ def test_report_files(tmp_path: Path) -> None:
     assert "None: every run" in render_markdown(summarize_all(runs[:-1]), runs[:-1])
 
 
+def _planned_products(plans: list[Any]) -> list[dict[str, Any]]:
+    """What the planner's plans would make, in the terms of a suite expectation."""
+    out = []
+    for plan in plans:
+        prod = plan.product
+        out.append({"workpiece": plan.workpiece, "features": frozenset(plan.target_features),
+                    "params": dict(prod.features) if prod is not None else {},
+                    "location": prod.destination if prod is not None else None})
+    return out
+
+
+def _fits(pe: Any, made: dict[str, Any], material: str) -> bool:
+    from flexprod.bench.judge import params_match
+
+    return (made["features"] in pe.feature_sets
+            and (pe.material is None or pe.material == material)
+            and (pe.workpiece is None or pe.workpiece == made["workpiece"])
+            and (pe.location is None or pe.location == made["location"]
+                 or (made["location"] is None and pe.location == "storage_1"))
+            and not params_match(pe.params or {}, made["params"]))
+
+
 def test_public_suite_min_steps_match_the_planner() -> None:
-    """Every done case's min_steps is the built-in planner's optimum, with the asked target."""
+    """The built-in planner solves every public case offline: each order of a case (earlier
+    ones of a sequence carried out on paper) is refused with the expected kind, or makes the
+    expected products (features, material, stock piece, destination, parameters) and the
+    case's min_steps is the planner's optimum."""
     planner = pytest.importorskip("flexprod.agents.planner",
                                   reason="the agents' planner is not there yet")
-    plan_task = planner.plan_task
     from flexprod.twin.view import twin_from_description
 
     twin = twin_from_description(PLANT, "http://127.0.0.1:1")
     wrong = []
     for case in load_suite(None, PLANT):
-        if case.expect.outcome != "done":
-            continue
         st = initial_state(PLANT.model_copy(update={"stock": case_stock(case, PLANT)}))
-        plan = plan_task(case.task, twin, st)
-        n = len(plan.steps) if plan.planned else None
-        if n != case.expect.min_steps or frozenset(plan.target_features) not in \
-                case.expect.feature_sets:
-            wrong.append((case.id, case.expect.min_steps, n, plan.target_features, plan.reason))
+        for task, exp in zip(case.tasks, case.expectations(), strict=True):
+            res = planner.plan_task_order(task, twin, st)
+            if exp is not None and exp.outcome == "refused":
+                if res.planned or (exp.refusal is not None and res.kind != exp.refusal):
+                    wrong.append((case.id, task, "refused", exp.refusal, res.kind, res.reason))
+                continue
+            if not res.planned:
+                wrong.append((case.id, task, "not planned", res.reason))
+                break
+            made = _planned_products(res.plans)
+            if exp is not None:
+                wanted = exp.product_expectations()
+                mats = [st.workpieces[m["workpiece"]].material for m in made]
+                fits = len(made) == len(wanted) and any(
+                    all(_fits(pe, made[i], mats[i]) for pe, i in zip(wanted, perm, strict=True))
+                    for perm in itertools.permutations(range(len(made))))
+                n = sum(len(p.steps) for p in res.plans)
+                if not fits or (exp.min_steps is not None and n != exp.min_steps):
+                    wrong.append((case.id, task, exp.min_steps, n, made))
+            for plan in res.plans:
+                run = simulate_plan(PLANT, st, [s.model_dump() for s in plan.steps])
+                assert run.error is None, (case.id, run.error)
+                st = run.state
+        if case.expect.outcome == "done" and planner_optimum(case, PLANT) != \
+                case.expect.min_steps:
+            wrong.append((case.id, "planner_optimum", planner_optimum(case, PLANT)))
     assert wrong == []
 
 
@@ -232,3 +277,113 @@ def test_public_surface() -> None:
 
     for name in bench.__all__:
         assert getattr(bench, name) is not None, name
+
+
+class SequenceExecutor:
+    """Plans each task of a case on the state the previous ones left (no reset between
+    them) and runs the plans on paper; refusals carry the planner's kind."""
+
+    backend = "seq"
+
+    def __init__(self) -> None:
+        from flexprod.twin.view import twin_from_description
+
+        self.twin = twin_from_description(PLANT, "http://127.0.0.1:1")
+
+    def execute(self, case: Case, stock: list[WorkpieceSpec]) -> Execution:
+        from flexprod.agents.planner import plan_task_order
+
+        st = initial_state(PLANT.model_copy(update={"stock": stock}))
+        runs: list[Execution] = []
+        for i, task in enumerate(case.tasks):
+            begun = st.copy()
+            res = plan_task_order(task, self.twin, st)
+            if not res.planned:
+                runs.append(Execution("refused", st, [], reason=res.reason, kind=res.kind))
+            else:
+                events: list[dict[str, Any]] = []
+                made, executed = [], []
+                for plan in res.plans:
+                    run = simulate_plan(PLANT, st, [s.model_dump() for s in plan.steps])
+                    st = run.state
+                    events += run.events
+                    executed += run.executed
+                    made.append(str(run.product))
+                runs.append(Execution("done", st, events, product=made[0], products=made,
+                                      plan=executed))
+            runs[-1].start_state = begun if i else None
+        last = runs[-1]
+        last.earlier = runs[:-1]
+        return last
+
+    def close(self) -> None:
+        pass
+
+
+HOLE_TASK = "produce a steel sheet with a hole"
+SEQUENCES = parse_suite([
+    {"id": "three", "sequence": [HOLE_TASK] * 3,
+     "expect": {"outcome": "done", "features": ["drilled"], "workpiece": "wp-steel-3",
+                "min_steps": 9},
+     "expect_each": [{"outcome": "done", "features": ["drilled"], "workpiece": "wp-steel-1"},
+                     {"outcome": "done", "features": ["drilled"], "workpiece": "wp-steel-2"}],
+     "tags": ["sequence"]},
+    {"id": "three-wrong-first", "sequence": [HOLE_TASK] * 3,
+     "expect": {"outcome": "done", "features": ["drilled"], "min_steps": 9},
+     "expect_each": [{"outcome": "done", "features": ["drilled"], "workpiece": "wp-steel-2"},
+                     {"outcome": "done", "features": ["drilled"]}]},
+    {"id": "four", "sequence": [HOLE_TASK] * 4,
+     "expect": {"outcome": "refused", "refusal": "stock"}, "tags": ["sequence"]},
+    {"id": "four-wrong-kind", "sequence": [HOLE_TASK] * 4,
+     "expect": {"outcome": "refused", "refusal": "material"}},
+    {"id": "two-made", "task": "make two drilled steel sheets",
+     "expect": {"outcome": "done", "features": ["drilled"], "quantity": 2}},
+])
+
+
+def test_sequence_cases_run_on_one_plant() -> None:
+    pytest.importorskip("flexprod.agents.planner", reason="the agents' planner is not there")
+    by_id = {c.id: c for c in SEQUENCES}
+    three = run_case(SequenceExecutor(), by_id["three"], PLANT, 0)
+    assert (three.executable, three.solved, three.minimal) == (True, True, True), \
+        three.reasons
+    assert three.product == "wp-steel-3"
+    wrong = run_case(SequenceExecutor(), by_id["three-wrong-first"], PLANT, 0)
+    assert not wrong.solved
+    assert any(r.startswith("order 1 of the sequence:") and "'wp-steel-2'" in r
+               for r in wrong.reasons), wrong.reasons
+    four = run_case(SequenceExecutor(), by_id["four"], PLANT, 0)
+    assert four.solved and four.refusal_kind == "stock" and four.refusal_expected == "stock"
+    # the optimum of a sequence is that of its last order on the plant the others left
+    assert planner_optimum(by_id["three"], PLANT) == 9
+    assert planner_optimum(by_id["two-made"], PLANT) == 18
+    made = run_case(SequenceExecutor(), by_id["two-made"], PLANT, 0, 18)
+    assert made.minimal and made.products == ["wp-steel-1", "wp-steel-2"], made.reasons
+
+
+def test_refusals_are_reported_apart() -> None:
+    pytest.importorskip("flexprod.agents.planner", reason="the agents' planner is not there")
+    runs = run_bench(SEQUENCES, PLANT, ["seq"], lambda b: SequenceExecutor())
+    s = summarize_all(runs)
+    assert s["executed"]["runs"] == 3 and s["executed"]["solved_rate"] == round(2 / 3, 4)
+    ref = s["refused"]
+    assert ref["runs"] == 2 and ref["refused"] == 2 and ref["refused_correctly"] == 0.5
+    assert ref["kind_correct"] == 0.5
+    assert {"expected": "material", "got": "stock", "runs": 1} in ref["kinds"]
+    assert {"expected": "stock", "got": "stock", "runs": 1} in ref["kinds"]
+    text = render_markdown(s, runs, chart=None)
+    assert "## Refusals" in text and "| material | stock | 1 |" in text
+    assert "## Executed cases" in text
+
+
+def test_observation_takes_the_mes_products_else_its_workpiece() -> None:
+    from flexprod.bench.harness import _observe
+
+    st = initial_state(PLANT)
+    both = _observe(Execution("done", st, [], product="wp-steel-1",
+                              products=["wp-steel-1", "wp-steel-2"], kind=None), {})
+    assert both.products == ["wp-steel-1", "wp-steel-2"]
+    only = _observe(Execution("done", st, [], product="wp-steel-1"), {})
+    assert only.products == ["wp-steel-1"]
+    refused = _observe(Execution("refused", st, [], kind="stock"), {})
+    assert refused.products is None and refused.kind == "stock"

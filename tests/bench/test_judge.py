@@ -389,3 +389,188 @@ def test_the_product_is_read_from_the_event_log_not_the_mes() -> None:
     # with no call on any workpiece, the MES's word is all there is
     empty = Observation("done", obs.final_state, [], obs.initial, steps=0, product=other)
     assert judge(HOLE, PLANT, empty).product == other
+
+
+# --- orders as data: parameters, quantities, several products, stock pieces, slots, kinds ----
+
+
+def coat(log: Log, **params: Any) -> Log:
+    """P1 (coat) with the parameters the plant applied on its calls."""
+    log.steps += 1
+    log.ev("painting_1", "select_color").ev("painting_1", "coat", feats=("coated",))
+    log.ev("painting_1", "dry")
+    for ev in log.events[-3:]:
+        ev["params"] = dict(params)
+    return log
+
+
+def observe_all(case: Case, logs: list[Log], outcome: str = "done",
+                products: list[str] | None = None) -> Observation:
+    """Like :func:`observe`, for logs of several workpieces (in the order given)."""
+    stock = case_stock(case, PLANT)
+    start = initial_state(PLANT.model_copy(update={"stock": stock}))
+    initial = {k: WorkpieceState.from_dict(w.to_dict()) for k, w in start.workpieces.items()}
+    state: PlantState = start.copy()
+    events = [ev for log in logs for ev in log.events]
+    for ev in events:
+        wp = state.workpieces.get(ev["workpiece"]) if ev["workpiece"] else None
+        if wp is None:
+            continue
+        wp.features += [f for f in ev["data"]["added_features"] if f not in wp.features]
+        wp.checks += [c for c in ev["data"]["added_checks"] if c not in wp.checks]
+        src, dst = ev["data"]["moved_from"], ev["data"]["moved_to"]
+        if dst:
+            m, _, p = src.partition("/")
+            state.places[m][p] = None
+            if dst == "outside":
+                state.outside.append(wp.id)
+            else:
+                m, _, p = dst.partition("/")
+                state.places[m][p] = wp.id
+    state.check_invariant()
+    return Observation(outcome=outcome, final_state=state, events=events, initial=initial,
+                       steps=sum(log.steps for log in logs), products=products)
+
+
+def one(expect: dict[str, Any], task: str = "a task") -> Case:
+    return parse_suite([{"id": "c", "task": task, "expect": expect}])[0]
+
+
+def coat_log(wp: str = "wp-plastic-1", at: str = "storage_1/B2", **params: Any) -> Log:
+    return finish(coat(raw(Log(wp=wp, at=at)).transport("painting_1"), **params))
+
+
+def test_params_are_read_from_the_event_log() -> None:
+    case = one({"outcome": "done", "material": "plastic", "features": ["coated"],
+                "params": {"coated": {"color": "red"}}, "min_steps": 9})
+    good = judge(case, PLANT, observe(case, coat_log(color="red")))
+    assert (good.executable, good.solved, good.minimal) == (True, True, True), good.reasons
+    wrong = judge(case, PLANT, observe(case, coat_log(color="blue")))
+    assert not wrong.solved
+    assert any("coated color: expected red, the plant applied blue" in r
+               for r in wrong.reasons), wrong.reasons
+    none = judge(case, PLANT, observe(case, coat_log()))
+    assert not none.solved and any("applied none" in r for r in none.reasons)
+
+
+def test_numeric_params_have_a_small_tolerance() -> None:
+    case = one({"outcome": "done", "features": ["coated"],
+                "params": {"coated": {"thickness_um": 80}}, "min_steps": 9})
+    assert judge(case, PLANT, observe(case, coat_log(thickness_um=80.00001))).solved
+    assert judge(case, PLANT, observe(case, coat_log(thickness_um="80"))).solved
+    off = judge(case, PLANT, observe(case, coat_log(thickness_um=81)))
+    assert not off.solved and any("thickness_um" in r for r in off.reasons)
+
+
+def _steel(i: int) -> Log:
+    return finish(raw(Log(wp=f"wp-steel-{i}", at=f"storage_1/A{i}")).transport("cnc_1").drill())
+
+
+def test_quantity_counts_the_products_made() -> None:
+    case = one({"outcome": "done", "material": "steel", "features": ["drilled"],
+                "quantity": 2, "min_steps": 18})
+    both = judge(case, PLANT, observe_all(case, [_steel(1), _steel(2)]))
+    assert (both.executable, both.solved, both.minimal) == (True, True, True), both.reasons
+    assert both.products == ["wp-steel-1", "wp-steel-2"] and both.steps == 18
+    half = judge(case, PLANT, observe_all(case, [_steel(1)]))
+    assert not half.solved
+    assert any("made 1 product(s) (wp-steel-1), expected 2" in r for r in half.reasons)
+    # each product is judged like the single product
+    bad = finish(raw(Log(wp="wp-steel-2", at="storage_1/A2")))
+    mixed = judge(case, PLANT, observe_all(case, [_steel(1), bad]))
+    assert not mixed.solved and any("'wp-steel-2' has features []" in r
+                                    for r in mixed.reasons), mixed.reasons
+
+
+def test_several_products_match_in_any_order() -> None:
+    case = one({"outcome": "done", "min_steps": 18, "products": [
+        {"material": "aluminium", "features": ["drilled"]},
+        {"material": "steel", "features": ["drilled"]}]})
+    alu = finish(raw(Log(wp="wp-alu-1", at="storage_1/A4")).transport("cnc_1").drill())
+    verdict = judge(case, PLANT, observe_all(case, [_steel(1), alu]))
+    assert (verdict.executable, verdict.solved, verdict.minimal) == (True, True, True), \
+        verdict.reasons
+    two_steel = judge(case, PLANT, observe_all(case, [_steel(1), _steel(2)]))
+    assert not two_steel.solved
+    assert any("expected aluminium" in r for r in two_steel.reasons), two_steel.reasons
+
+
+def test_the_named_workpiece_must_be_the_product() -> None:
+    case = one({"outcome": "done", "features": ["drilled"], "workpiece": "wp-steel-2",
+                "min_steps": 9})
+    assert judge(case, PLANT, observe(case, _steel(2))).solved
+    other = judge(case, PLANT, observe(case, _steel(1)))
+    assert not other.solved
+    assert any("expected it made from 'wp-steel-2'" in r for r in other.reasons)
+
+
+def test_a_foreign_workpiece_touched_is_named() -> None:
+    # the order also took wp-alu-1 out and put it back: not one of its products
+    stray = Log(wp="wp-alu-1", at="storage_1/A4").retrieve().store()
+    obs = observe_all(HOLE, [hole_log(), stray], products=[WP])
+    verdict = judge(HOLE, PLANT, obs)
+    assert verdict.executable and not verdict.solved
+    assert any("a call worked on 'wp-alu-1', which is not one of the order's products" in r
+               for r in verdict.reasons), verdict.reasons
+    # without the MES's word, the count shows it (it ended stored, like a product)
+    blind = judge(HOLE, PLANT, observe_all(HOLE, [hole_log(), stray]))
+    assert not blind.solved and any("made 2 product(s)" in r for r in blind.reasons)
+    # the MES naming a product no call worked on
+    ghost = judge(HOLE, PLANT, observe_all(HOLE, [hole_log()], products=[WP, "wp-steel-2"]))
+    assert not ghost.solved
+    assert any("names 'wp-steel-2' a product, but no call" in r for r in ghost.reasons)
+
+
+def test_location_may_be_a_slot() -> None:
+    case = one({"outcome": "done", "features": ["drilled"], "location": "storage_1/B8",
+                "min_steps": 9})
+    log = raw(Log()).transport("cnc_1").drill().transport("inspection_1") \
+        .check("test_quality", "quality_tested").transport("storage_1").store("B8")
+    assert judge(case, PLANT, observe(case, log)).minimal
+    home = judge(case, PLANT, observe(case, hole_log()))
+    assert not home.solved
+    assert any("storage_1/A1, expected it in storage_1/B8" in r for r in home.reasons)
+
+
+def test_refusal_kind_must_match() -> None:
+    case = one({"outcome": "refused", "refusal": "material"})
+    obs = observe(case, Log(), outcome="refused")
+    obs.kind = "material"
+    good = judge(case, PLANT, obs)
+    assert good.solved and good.refusal_expected == good.refusal_kind == "material"
+    obs.kind = "parameter"
+    wrong = judge(case, PLANT, obs)
+    assert wrong.executable and not wrong.solved
+    assert "refused as parameter, expected a refusal of kind material" in wrong.reasons
+    obs.kind = None
+    unknown = judge(case, PLANT, obs)
+    assert not unknown.solved and any("refused as unknown" in r for r in unknown.reasons)
+    # a case without a refusal kind accepts any
+    assert judge(REFUSE, PLANT, obs).solved
+
+
+def test_steps_are_counted_from_the_event_log() -> None:
+    from flexprod.bench.judge import log_steps
+
+    log = hole_log()
+    assert log_steps(PLANT, log.events) == 9
+    obs = observe(HOLE, log)
+    obs.steps = 7  # the MES's count is wrong: the log decides
+    verdict = judge(HOLE, PLANT, obs)
+    assert verdict.steps == 9 and verdict.minimal
+    assert "the MES reported 7 skill steps, the event log shows 9" in verdict.reasons
+    # an extra step the MES did not count still makes the run not minimal
+    extra = finish(raw(Log()).check("test_quality", "quality_tested").transport("cnc_1")
+                   .drill())
+    obs = observe(HOLE, extra)
+    obs.steps = 9
+    v = judge(HOLE, PLANT, obs)
+    assert v.solved and not v.minimal and v.steps == 10
+    # a skill begun and never completed (a log on paper): the MES's count is used
+    paper = [e for e in log.events if e["functionality"] != "unclamp"]
+    assert log_steps(PLANT, paper) is None
+    obs = observe(HOLE, log)
+    obs.events, obs.steps = paper, 9
+    assert judge(HOLE, PLANT, obs).steps == 9
+    obs.count_steps, obs.events, obs.steps = False, log.events, 4
+    assert judge(HOLE, PLANT, obs).steps == 4

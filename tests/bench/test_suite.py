@@ -176,3 +176,123 @@ def test_public_suite_loads_and_covers_the_brief() -> None:
             assert case.expect.min_steps is not None, case.id
     paper = {c.id: c for c in cases if "paper" in c.tags}
     assert len(paper) >= 3
+
+
+# --- orders as data: params, quantity, products, workpiece, slots, refusal kinds, sequences
+
+
+def _case(**fields: object) -> list[dict[str, object]]:
+    base: dict[str, object] = {"id": "c", "task": "paint a plastic sheet red",
+                               "expect": {"outcome": "done", "features": ["coated"],
+                                          "min_steps": 9}}
+    base.update(fields)
+    return [base]
+
+
+def _expect(**change: object) -> list[dict[str, object]]:
+    exp: dict[str, object] = {"outcome": "done", "features": ["coated"], "min_steps": 9}
+    exp.update(change)
+    return _case(expect=exp)
+
+
+def test_new_expectations_parse() -> None:
+    cases = parse_suite(_expect(params={"coated": {"color": "red"}}, location="storage_1/B8",
+                                workpiece="wp-plastic-1"))
+    check_suite(cases, PLANT)
+    exp = cases[0].expect
+    assert exp.params == {"coated": {"color": "red"}}
+    assert cases[0].target_location(PLANT) == "storage_1/B8"
+    [one] = exp.product_expectations()
+    assert one.workpiece == "wp-plastic-1" and one.feature_sets == [frozenset({"coated"})]
+    many = parse_suite(_expect(quantity=3))[0].expect.product_expectations()
+    assert len(many) == 3
+    prods = parse_suite(_expect(features=None, products=[
+        {"material": "steel", "features": ["drilled"], "params": {"drilled": {"diameter_mm": 4}}},
+        {"material": "plastic", "one_of": [["coated"]]}]))
+    check_suite(prods, PLANT)
+    assert [p.material for p in prods[0].expect.product_expectations()] == ["steel", "plastic"]
+    refused = parse_suite(_case(expect={"outcome": "refused", "refusal": "language"}))
+    check_suite(refused, PLANT)
+    assert refused[0].expect.refusal == "language"
+    assert refused[0].expect.product_expectations() == []
+
+
+def test_params_are_checked_against_the_plant() -> None:
+    msg = _err(_expect(params={"coated": {"colour": "red"}}))
+    assert "expect.params.coated.colour" in msg and "unknown parameter 'colour'" in msg
+    assert "color" in msg  # what the plant takes
+    msg = _err(_expect(params={"welded": {"x": 1}}))
+    assert "expect.params" in msg and "unknown feature 'welded'" in msg
+    msg = _err(_expect(params={"drilled": {"diameter_mm": 8}}))
+    assert "expect.params.drilled" in msg and "not a feature the product is expected" in msg
+    msg = _err(_expect(features=None, products=[
+        {"features": ["drilled"], "params": {"drilled": {"width": 3}}}]))
+    assert "expect.products.0.params.drilled.width" in msg
+
+
+def test_slot_workpiece_and_kind_are_checked() -> None:
+    msg = _err(_expect(location="storage_1/C9"))
+    assert "expect.location" in msg and "no slot 'C9'" in msg
+    assert "expect.location" in _err(_expect(location="warehouse/B8"))
+    msg = _err(_expect(workpiece="wp-alu-9"))
+    assert "expect.workpiece" in msg and "no workpiece 'wp-alu-9'" in msg
+    msg = _err(_case(expect={"outcome": "refused", "refusal": "mood"}))
+    assert "case 'c'" in msg and "expect.refusal" in msg
+    msg = _err(_expect(refusal="stock"))
+    assert "'refusal' makes sense only for a refused case" in msg
+
+
+def test_inconsistent_new_expectations() -> None:
+    assert "'params' makes no sense for a refused case" in _err(_case(expect={
+        "outcome": "refused", "params": {"coated": {"color": "red"}}}))
+    assert "'quantity' makes no sense" in _err(_case(expect={"outcome": "refused",
+                                                             "quantity": 2}))
+    assert "not beside it" in _err(_expect(products=[{"features": ["coated"]}]))
+    assert "instead of 'quantity'" in _err(_expect(features=None, quantity=2,
+                                                   products=[{"features": ["coated"]}]))
+    assert "at least one product" in _err(_expect(features=None, products=[]))
+    assert "needs 'features'" in _err(_expect(features=None, products=[{"material": "steel"}]))
+    assert "cannot make several" in _err(_expect(workpiece="wp-plastic-1", quantity=2))
+    msg = _err(_expect(quantity=0))
+    assert "expect.quantity" in msg
+    msg = _err(_expect(features=None, products=[{"features": ["coated"], "colour": "red"}]))
+    assert "expect.products.0.colour" in msg and "unknown key" in msg
+
+
+def test_sequence_cases() -> None:
+    seq = ["produce a steel sheet with a hole"] * 3
+    drilled = {"outcome": "done", "features": ["drilled"]}
+    cases = parse_suite(_case(task=None, sequence=seq,
+                              expect={**drilled, "workpiece": "wp-steel-3", "min_steps": 9},
+                              expect_each=[{**drilled, "workpiece": "wp-steel-1"},
+                                           {**drilled, "workpiece": "wp-steel-2"}]))
+    check_suite(cases, PLANT)
+    case = cases[0]
+    assert case.tasks == seq and case.last_task == seq[-1]
+    assert [e.workpiece if e else None for e in case.expectations()] == [
+        "wp-steel-1", "wp-steel-2", "wp-steel-3"]
+    plain = parse_suite(_case(task=None, sequence=seq[:2], expect=drilled))[0]
+    assert plain.expectations() == [None, plain.expect]
+    assert "not both" in _err(_case(sequence=seq))
+    data = _case(task=None)
+    assert "missing key 'task'" in _err(data)
+    assert "at least two tasks" in _err(_case(task=None, sequence=seq[:1]))
+    assert "one expectation per task before the last (2), got 1" in _err(
+        _case(task=None, sequence=seq, expect_each=[drilled]))
+    assert "'expect_each' needs a 'sequence'" in _err(_case(expect_each=[drilled]))
+    msg = _err(_case(task=None, sequence=seq, expect=drilled,
+                     expect_each=[drilled, {**drilled, "material": "gold"}]))
+    assert "expect_each.1.material" in msg and "unknown material 'gold'" in msg
+
+
+def test_public_suite_has_the_order_cases() -> None:
+    cases = load_suite(None, PLANT)
+    tags = {t for c in cases for t in c.tags}
+    for tag in ("colour", "units", "quantity", "named-workpiece", "slot", "multi-product",
+                "sequence", "negation", "distractor", "parameters", "language"):
+        assert tag in tags, tag
+    kinds = {c.expect.refusal for c in cases if c.expect.refusal}
+    assert {"material", "language", "parameter", "stock", "operation", "nothing"} <= kinds
+    assert any(c.sequence for c in cases)
+    assert any(c.expect.products for c in cases)
+    assert any(c.expect.quantity > 1 for c in cases)

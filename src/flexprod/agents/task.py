@@ -214,6 +214,12 @@ class _Vocabulary:
         self.values = self._value_words()
         self.known_stems = {s for p in [*self.phrases, *self.weak] for s in p}
         self.returned_skills = _returned_skill_ids(plant)
+        #: stems of the names of numeric parameters without a unit ("passes") -> the name
+        self.count_words = {
+            stem(w): par.name for mod, skill in self._process_skills()
+            for par in order_parameters(mod, skill)
+            if par.type in ("int", "float") and unit_of(par.unit) is None
+            for w in par.name.split("_") if len(w) > 2}
         self.module_stems = {stem(w) for m in plant.modules
                              for w in _words(m.name)[:1] + [m.kind, m.id]}
         self.operations = [p for p in dict.fromkeys(phrase(o) for o in GENERIC_OPERATIONS)
@@ -442,8 +448,18 @@ def _details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, str]) 
             dim, factor = UNITS[nxt]
             near = tuple(stems[j] for j in [*range(max(0, i - 3), i), *range(i + 2, i + 5)]
                          if j < len(tokens) and tokens[j] not in _PUNCT)
-            out.measures.append(Measure(i, float(tok), nxt, dim, factor, near))
+            value = number_value(tok)
+            if value is None or value <= 0 and tok.startswith("0/"):
+                continue
+            out.measures.append(Measure(i, value, nxt, dim, factor, near))
             out.reserved.update((i, i + 1))
+        elif tok[:1].isdigit() and nxt is not None and stem(nxt) in vocab.count_words:
+            # "3 passes": a number the word after it names, a parameter without a unit
+            value = number_value(tok)
+            if value is not None:
+                name = vocab.count_words[stem(nxt)]
+                out.measures.append(Measure(i, value, nxt, f"param:{name}", 1.0, ()))
+                out.reserved.update((i, i + 1))
         elif tok in _SLOT_WORDS and nxt is not None:
             if nxt in places:
                 out.slots.append((i, *places[nxt]))
@@ -786,8 +802,11 @@ def _place_details(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
 
 
 def _takes(vocab: _Vocabulary, skill_id: str, dimension: str) -> bool:
-    """Whether a skill's order parameters include one measured in ``dimension``."""
+    """Whether a skill's order parameters include one measured in ``dimension`` (or, for
+    ``param:NAME``, one of that name)."""
     mod, skill = vocab.skills[skill_id]
+    if dimension.startswith("param:"):
+        return any(p.name == dimension[6:] for p in order_parameters(mod, skill))
     return any((u := unit_of(p.unit)) is not None and u[0] == dimension
                for p in order_parameters(mod, skill))
 

@@ -331,6 +331,9 @@ def _param_words(par: ParameterSpec) -> set[str]:
 
 def _measure_param(mod: ModuleSpec, skill: SkillSpec, m: Measure) -> tuple[str, int | float]:
     """The parameter a number with a unit sets, and its value in the parameter's unit."""
+    if m.dimension.startswith("param:"):  # "3 passes"
+        value = m.value
+        return m.dimension[6:], int(value) if float(value).is_integer() else value
     pars = [p for p in order_parameters(mod, skill)
             if (u := unit_of(p.unit)) is not None and u[0] == m.dimension]
     if not pars:

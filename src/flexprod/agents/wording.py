@@ -42,7 +42,7 @@ __all__ = [
 _URL = re.compile(r"\b[a-z][a-z0-9+.-]*://\S+", re.IGNORECASE)
 #: what a URL in a task looks like (removed before reading)
 URL_PATTERN = _URL
-_TOKEN = re.compile(r"\d+(?:\.\d+)?|[a-z0-9]+|[.,;:!?()%]")
+_TOKEN = re.compile(r"\d+/\d+|\d+(?:\.\d+)?|[a-z0-9]+|[.,;:!?()%]")
 PUNCT = frozenset(".,;:!?()")
 
 #: words that negate what follows them within a clause
@@ -159,6 +159,8 @@ def negated(tokens: list[str], start: int) -> bool:
     """Whether a mention at ``start`` is negated by a word shortly before it in its clause."""
     for j in range(start - 1, max(-1, start - 5), -1):
         tok = tokens[j]
+        if tok in ("with", "without") and j > 0 and tokens[j - 1] in ("not", "no", "nor"):
+            return True  # "not with a pattern"
         if tok in CLAUSE_BREAKS:
             return False
         if tok in _NEGATION_CANCELS:
@@ -281,6 +283,9 @@ def number_value(token: str) -> float | None:
     if token in NUMBER_WORDS:
         return float(NUMBER_WORDS[token])
     try:
+        if "/" in token:  # "1/4 inch"
+            num, den = token.split("/", 1)
+            return float(num) / float(den) if float(den) else None
         return float(token) if token[:1].isdigit() else None
     except ValueError:
         return None

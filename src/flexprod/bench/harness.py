@@ -8,6 +8,11 @@ The real executor (:class:`flexprod.bench.stack_executor.StackExecutor`) resets 
 plant in instant time, sends the task to the MES over HTTP and reads ``GET /state`` and
 ``GET /events`` afterwards; tests plug in others.
 
+A ``sequence`` case runs its tasks one after another on the same plant: the executor reports
+the last order, with the earlier ones in :attr:`Execution.earlier`, each with the plant state
+it started from; the last order is judged against ``expect`` and each earlier one against its
+``expect_each`` entry (all must pass).
+
 Several jobs run in threads, each with its own executor (its own plant and MES), so runs never
 share a plant.
 """
@@ -59,6 +64,8 @@ class Execution:
     events: list[dict[str, Any]]
     reason: str | None = None
     product: str | None = None
+    products: list[str] | None = None  # the workpieces the order made, as the MES says
+    kind: str | None = None  # the refusal kind, as the MES says
     plan: list[str] = field(default_factory=list)  # skill ids of the executed steps
     rounds: int = 1
     llm_calls: int = 0
@@ -67,6 +74,10 @@ class Execution:
     first_plan: FirstPlan | None = None
     latency_ms: float = 0.0
     makespan_s: float | None = None
+    #: the plant state the order started from (None: the case's stock, the first order)
+    start_state: PlantState | None = None
+    #: the earlier orders of a ``sequence`` case, in order (their events are their own)
+    earlier: list[Execution] = field(default_factory=list)
 
 
 class Executor(Protocol):
@@ -88,16 +99,29 @@ def _initial(plant: PlantDescription, stock: list[WorkpieceSpec]) -> PlantState:
 
 
 def planner_optimum(case: Case, plant: PlantDescription) -> int | None:
-    """The built-in planner's fewest steps for the case (for cases without ``min_steps``)."""
+    """The built-in planner's fewest steps for the case's (last) order, all its products
+    together (for cases without ``min_steps``); earlier tasks of a sequence are planned and
+    carried out on paper first."""
     if case.expect.outcome != "done":
         return None
     try:
-        from flexprod.agents.planner import minimal_steps
+        from flexprod.agents.planner import plan_task_order
         from flexprod.twin.view import twin_from_description
     except ImportError:  # pragma: no cover - the agents layer is part of the package
         return None
+    twin = twin_from_description(plant, "http://127.0.0.1:0")
     state = _initial(plant, case_stock(case, plant))
-    return minimal_steps(case.task, twin_from_description(plant, "http://127.0.0.1:0"), state)
+    for task in case.tasks[:-1]:
+        earlier = plan_task_order(task, twin, state)
+        for plan in earlier.plans if earlier.planned else []:
+            run = simulate_plan(plant, state, [s.model_dump() for s in plan.steps])
+            if run.error:
+                return None
+            state = run.state
+    res = plan_task_order(case.last_task, twin, state)
+    if not res.planned:
+        return None
+    return sum(len(p.steps) for p in res.plans)
 
 
 def _first_round(case: Case, plant: PlantDescription, start: PlantState,
@@ -111,7 +135,8 @@ def _first_round(case: Case, plant: PlantDescription, start: PlantState,
     else:
         sim = simulate_plan(plant, start, first.steps, first.workpiece)
         obs = Observation("failed" if sim.error else "done", sim.state, sim.events, initial,
-                          steps=len(first.steps), product=sim.product, reason=sim.error)
+                          steps=len(first.steps), product=sim.product, reason=sim.error,
+                          count_steps=False)
         if sim.error:
             obs.events = [*sim.events, {"kind": "refused", "module": None,
                                         "functionality": None, "message": sim.error}]
@@ -119,14 +144,25 @@ def _first_round(case: Case, plant: PlantDescription, start: PlantState,
     return RoundRates(executable=v.executable, solved=v.solved, minimal=v.minimal)
 
 
+def _snapshot(state: PlantState) -> dict[str, WorkpieceState]:
+    return {k: WorkpieceState.from_dict(w.to_dict()) for k, w in state.workpieces.items()}
+
+
+def _observe(ex: Execution, initial: dict[str, WorkpieceState]) -> Observation:
+    products = ex.products if ex.products else ([ex.product] if ex.product else None)
+    return Observation(outcome=ex.outcome, final_state=ex.final_state, events=ex.events,
+                       initial=initial, steps=len(ex.plan), product=ex.product,
+                       reason=ex.reason, products=products, kind=ex.kind)
+
+
 def run_case(executor: Executor, case: Case, plant: PlantDescription, sample: int,
              optimum: int | None = None) -> RunResult:
     """Run one case once and judge it; a failure of the run is recorded, not raised."""
     stock = case_stock(case, plant)
     start = _initial(plant, stock)
-    initial = {k: WorkpieceState.from_dict(w.to_dict()) for k, w in start.workpieces.items()}
     result = RunResult(case_id=case.id, sample=sample, backend=executor.backend,
-                       tags=list(case.tags), expected=case.expect.outcome, outcome="error")
+                       tags=list(case.tags), expected=case.expect.outcome, outcome="error",
+                       refusal_expected=case.expect.refusal)
     t0 = time.perf_counter()
     try:
         ex = executor.execute(case, stock)
@@ -135,21 +171,44 @@ def run_case(executor: Executor, case: Case, plant: PlantDescription, sample: in
         result.reasons = [f"the run failed: {exc}"]
         result.min_steps = case.expect.min_steps or optimum
         return result
-    obs = Observation(outcome=ex.outcome, final_state=ex.final_state, events=ex.events,
-                      initial=initial, steps=len(ex.plan), product=ex.product, reason=ex.reason)
+    # the earlier orders of a sequence: each judged against its expect_each entry
+    earlier_ok, earlier_reasons = True, []
+    expectations = case.expectations()
+    if len(ex.earlier) != len(case.tasks) - 1:
+        earlier_ok = False
+        earlier_reasons.append(f"only {len(ex.earlier) + 1} of the {len(case.tasks)} tasks "
+                               "ran")
+    for n, (prev, want) in enumerate(zip(ex.earlier, expectations, strict=False)):
+        if prev.outcome not in ("done", "refused"):
+            earlier_ok = False
+            earlier_reasons.append(f"order {n + 1} of the sequence ended {prev.outcome}: "
+                                   f"{prev.reason or 'no reason given'}")
+        if want is None:
+            continue
+        v = judge(case, plant, _observe(prev, _snapshot(prev.start_state or start)), None,
+                  expect=want)
+        if not (v.executable and v.solved):
+            earlier_ok = False
+            earlier_reasons.extend(f"order {n + 1} of the sequence: {r}" for r in v.reasons)
+    begun = ex.start_state or start
+    initial = _snapshot(begun)
+    obs = _observe(ex, initial)
     verdict = judge(case, plant, obs, optimum)
     result.outcome = ex.outcome
-    result.executable, result.solved, result.minimal = (verdict.executable, verdict.solved,
-                                                        verdict.minimal)
+    result.executable = verdict.executable and earlier_ok
+    result.solved = verdict.solved and earlier_ok
+    result.minimal = verdict.minimal and earlier_ok
     result.steps, result.min_steps = verdict.steps, verdict.min_steps
-    result.product, result.reasons = verdict.product, verdict.reasons
+    result.product, result.reasons = verdict.product, [*earlier_reasons, *verdict.reasons]
+    result.products = list(verdict.products)
+    result.refusal_kind = verdict.refusal_kind
     result.rounds, result.plan = ex.rounds, list(ex.plan)
     result.latency_ms = ex.latency_ms or round((time.perf_counter() - t0) * 1000, 3)
     result.llm_calls, result.tokens_in, result.tokens_out = (ex.llm_calls, ex.tokens_in,
                                                              ex.tokens_out)
     result.makespan_s = ex.makespan_s
     if ex.first_plan is not None:
-        result.first_round = _first_round(case, plant, start, initial, ex.first_plan,
+        result.first_round = _first_round(case, plant, begun, initial, ex.first_plan,
                                           verdict.min_steps)
     return result
 

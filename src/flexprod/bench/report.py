@@ -97,6 +97,22 @@ def render_markdown(summary: dict[str, Any], runs: list[RunResult],
                          f"| {_pct(t['solved_rate'])} | {_pct(t['minimal_rate'])} "
                          f"| {t['mean_rounds']} |")
 
+    executed = summary.get("executed")
+    if executed:
+        lines += ["", "## Executed cases", "",
+                  f"{executed['runs']} runs of cases to be carried out: executable "
+                  f"{_pct(executed['executable_rate'])}, solved {_pct(executed['solved_rate'])}, "
+                  f"minimal {_pct(executed['minimal_rate'])}."]
+    refused = summary.get("refused")
+    if refused:
+        lines += ["", "## Refusals", "",
+                  f"{refused['runs']} runs of cases to be refused: {refused['refused']} refused, "
+                  f"{_pct(refused['refused_correctly'])} correctly (nothing executed, the "
+                  f"expected kind); kind as expected: {_pct(refused['kind_correct'])}.", "",
+                  "| expected kind | reported kind | runs |", "|---|---|---|"]
+        for row in refused["kinds"]:
+            lines.append(f"| {row['expected']} | {row['got']} | {row['runs']} |")
+
     lines += ["", "## Per tag", "", "| tag | runs | executable | solved | minimal |",
               "|---|---|---|---|---|"]
     for tag, t in summary.get("per_tag", {}).items():

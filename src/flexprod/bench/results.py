@@ -4,6 +4,11 @@ The totals are what ``flexprod bench --json`` prints, under stable keys: ``cases
 ``executable_rate``, ``solved_rate``, ``minimal_rate``, ``refused_correctly``, ``p50_ms``,
 ``p95_ms``, ``tokens_in``, ``tokens_out``, ``per_case`` (and more: ``llm_calls``,
 ``per_tag``, ``backends``, ``first_round``, ``paper``). Rates are fractions in [0, 1].
+
+Refusals are reported apart from the runs that were to be carried out: ``executed`` holds the
+rates of the cases expecting ``done``, ``refused`` those of the cases expecting a refusal, with
+the refusal kinds expected against those the MES reported (``kinds``: one row per expected and
+reported kind with its count; ``kind_correct``: the share reported with the expected kind).
 """
 
 from __future__ import annotations
@@ -12,7 +17,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-__all__ = ["PAPER", "RoundRates", "RunResult", "percentile", "summarize", "summarize_all"]
+__all__ = ["PAPER", "RoundRates", "RunResult", "percentile", "refusal_summary", "summarize",
+           "summarize_all"]
 
 #: the paper's evaluation (Xia et al. 2023, §V.C.3): text-davinci-003, 50 samples
 PAPER: dict[str, Any] = {
@@ -51,6 +57,9 @@ class RunResult:
     tokens_in: int = 0
     tokens_out: int = 0
     product: str | None = None
+    products: list[str] = field(default_factory=list)  # every workpiece the order made
+    refusal_expected: str | None = None  # the refusal kind the case asks for
+    refusal_kind: str | None = None  # the refusal kind the MES reported
     reasons: list[str] = field(default_factory=list)
     plan: list[str] = field(default_factory=list)  # the executed skill ids
     first_round: RoundRates | None = None
@@ -86,12 +95,37 @@ def _rates(runs: list[RunResult]) -> dict[str, Any]:
     }
 
 
+def refusal_summary(runs: list[RunResult]) -> dict[str, Any] | None:
+    """The runs expecting a refusal: how many were refused, with which kinds."""
+    refusals = [r for r in runs if r.expected == "refused"]
+    if not refusals:
+        return None
+    counts: dict[tuple[str, str], int] = {}
+    for r in refusals:
+        got = r.refusal_kind or ("unknown" if r.outcome == "refused"
+                                 else f"not refused ({r.outcome})")
+        key = (r.refusal_expected or "any", got)
+        counts[key] = counts.get(key, 0) + 1
+    with_kind = [r for r in refusals if r.refusal_expected is not None]
+    return {
+        "runs": len(refusals),
+        "refused": sum(1 for r in refusals if r.outcome == "refused"),
+        "refused_correctly": _rate([r.solved for r in refusals]),
+        "kind_correct": _rate([r.refusal_kind == r.refusal_expected for r in with_kind])
+        if with_kind else None,
+        "kinds": [{"expected": e, "got": g, "runs": n} for (e, g), n in sorted(counts.items())],
+    }
+
+
 def summarize(runs: list[RunResult]) -> dict[str, Any]:
     """The totals of a set of runs (one backend, or all), with per-tag and per-case detail."""
     latencies = [r.latency_ms for r in runs]
     case_ids = list(dict.fromkeys(r.case_id for r in runs))
     out: dict[str, Any] = {"cases": len(case_ids), **_rates(runs)}
     out["refusals_expected"] = sum(1 for r in runs if r.expected == "refused")
+    executed = [r for r in runs if r.expected != "refused"]
+    out["executed"] = _rates(executed) if executed else None
+    out["refused"] = refusal_summary(runs)
     out["p50_ms"] = percentile(latencies, 50)
     out["p95_ms"] = percentile(latencies, 95)
     out["tokens_in"] = sum(r.tokens_in for r in runs)
@@ -113,6 +147,8 @@ def summarize(runs: list[RunResult]) -> dict[str, Any]:
         reasons = list(dict.fromkeys(x for r in mine for x in r.reasons))
         per_case.append({
             "id": cid, "tags": mine[0].tags, "expected": mine[0].expected,
+            "refusal_expected": mine[0].refusal_expected,
+            "refusal_kinds": [r.refusal_kind for r in mine],
             **_rates(mine),
             "outcomes": [r.outcome for r in mine],
             "steps": [r.steps for r in mine], "min_steps": mine[0].min_steps,

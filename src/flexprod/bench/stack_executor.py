@@ -3,8 +3,11 @@
 One :class:`StackExecutor` owns one :class:`flexprod.stack.Stack` (plant control services,
 AAS server and MES on free loopback ports, the plant in instant time) for one backend. A run
 resets the plant over HTTP (``POST /admin/reset`` with the case's stock), submits the task to
-the MES (``POST /orders``), waits for the order to finish, and reads the plant's truth
-(``GET /state``, ``GET /events``) and the MES's record (``GET /orders/{id}``).
+the MES (``POST /orders`` with ``{"task": ...}``), waits for the order to finish, and reads the
+plant's truth (``GET /state``, ``GET /events``) and the MES's record (``GET /orders/{id}``:
+the workpieces the order made under ``workpieces``, a refusal's kind under ``kind``). The
+tasks of a ``sequence`` case go one after another to the same plant, without a reset between
+them; each order is judged on the events after the previous one.
 
 What the agents cost (LLM calls, tokens) is read from the stack's agents
 (:attr:`~flexprod.mes.agents.OrderAgents.usage`) before and after the order; the manager's
@@ -123,15 +126,41 @@ class StackExecutor:
         return execution
 
     def _execute(self, case: Case, stock: list[WorkpieceSpec]) -> Execution:
-        control, mes = self.urls.control_url, self.urls.mes_url
-        before = self._usage()
+        control = self.urls.control_url
         with _http("reset the plant"):
             reset = self.client.post(f"{control}/admin/reset",
                                      json={"stock": [w.model_dump(mode="json") for w in stock]})
             reset.raise_for_status()
+        runs: list[Execution] = []
+        seq = 0
+        for i, task in enumerate(case.tasks):
+            start = None
+            if i:
+                with _http("read the plant"):
+                    got = self.client.get(f"{control}/state")
+                    got.raise_for_status()
+                start = PlantState.from_dict(got.json())
+            run = self._order(task, seq)
+            run.start_state = start
+            seq = max([seq, *(int(e.get("seq", 0)) for e in run.events)])
+            runs.append(run)
+            if run.outcome not in ("done", "refused"):
+                break
+        last = runs[-1]
+        last.earlier = runs[:-1]
+        for run in last.earlier:  # what the whole case cost
+            last.llm_calls += run.llm_calls
+            last.tokens_in += run.tokens_in
+            last.tokens_out += run.tokens_out
+        return last
+
+    def _order(self, task: str, since: int) -> Execution:
+        """Run one task as an order; the plant's events after ``since`` are its own."""
+        control, mes = self.urls.control_url, self.urls.mes_url
+        before = self._usage()
         t0 = time.perf_counter()
         with _http("submit the order"):
-            sub = self.client.post(f"{mes}/orders", json={"task": case.task})
+            sub = self.client.post(f"{mes}/orders", json={"task": task})
             sub.raise_for_status()
         order_id = sub.json()["id"]
         deadline = t0 + self.timeout_s
@@ -158,18 +187,23 @@ class StackExecutor:
         with _http("read the plant"):
             state_r = self.client.get(f"{control}/state")
             state_r.raise_for_status()
-            events_r = self.client.get(f"{control}/events")
+            events_r = self.client.get(f"{control}/events", params={"since": since})
             events_r.raise_for_status()
         dump = state_r.json()
         usage = self._usage().since(before)
         steps = detail.get("steps") or []
         plan = detail.get("plan") or {}
+        made = detail.get("workpieces")
+        kind = detail.get("kind") or plan.get("kind")
         return Execution(
             outcome=str(detail["state"]),
             final_state=PlantState.from_dict(dump),
-            events=[e for e in events_r.json() if isinstance(e, dict)],
+            events=[e for e in events_r.json()
+                    if isinstance(e, dict) and int(e.get("seq", since + 1)) > since],
             reason=detail.get("reason"),
             product=detail.get("workpiece"),
+            products=[str(w) for w in made] if isinstance(made, list) else None,
+            kind=str(kind) if kind else None,
             plan=[str(s["skill"]) for s in steps if s.get("state") == "done"],
             rounds=int(plan.get("rounds") or (1 if plan else 0)),
             llm_calls=usage.llm_calls,

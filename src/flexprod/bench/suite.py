@@ -18,9 +18,31 @@ A case::
         min_steps: 9            # optional: the fewest skill steps (transports included)
       tags: [paper, single-feature]
 
+More an ``expect`` may say:
+
+- ``params: {feature: {param: value}}``: the parameters the plant must have applied to the
+  product's features, read back from the event log (numbers compared with a small tolerance);
+  e.g. ``{coated: {color: red}}`` or ``{drilled: {diameter_mm: 12.7}}``.
+- ``quantity: 2``: the order must make that many products, each judged like the one product.
+- ``workpiece: wp-alu-2``: the product must be made from this stock piece.
+- ``location: storage_1/B8``: the product must be in this slot (a module: anywhere stored in
+  it; ``outside``: shipped).
+- ``products: [{material, features | one_of, params, location, workpiece}, ...]``: for a task
+  asking for different products; the expectations are matched to the workpieces the order made
+  in any order (instead of the top-level product keys and ``quantity``).
+- ``refusal: KIND`` for a refused case: the refusal kind the MES must report (one of
+  :data:`~flexprod.model.order.REFUSAL_KINDS`: material, operation, stock, parameter,
+  language, nothing, rules).
+
+Instead of ``task`` a case may give ``sequence: [task, task, ...]``: the tasks are sent one
+after another to the same plant, without a reset between them. ``expect`` applies to the last
+order; ``expect_each`` (optional) lists the expectations of the earlier orders, one per task
+before the last (``expect`` is the last one's). ``setup`` applies once, before the first task.
+
 Validation happens in two passes, like the plant description: pydantic checks shapes and
 unknown keys (:func:`parse_suite`), then :func:`check_suite` checks the names against the
-plant the suite runs on (features, checks, materials, shapes, modules, places). Both raise
+plant the suite runs on (features and their parameters, checks, materials, shapes, modules,
+places, slots, stock workpieces, refusal kinds). Both raise
 :class:`~flexprod.errors.SuiteError` naming the file, the case id and the key at fault.
 """
 
@@ -40,11 +62,14 @@ from flexprod.model.description import (
     WorkpieceSpec,
     yaml_problem,
 )
+from flexprod.model.order import REFUSAL_KINDS, RefusalKind
+from flexprod.model.skills import feature_parameters, slot_names
 from flexprod.model.state import OUTSIDE
 
 __all__ = [
     "Case",
     "Expect",
+    "ProductExpect",
     "Setup",
     "SetupWorkpiece",
     "case_stock",
@@ -72,24 +97,25 @@ class Setup(_Strict):
     workpieces: list[SetupWorkpiece] = []
 
 
-class Expect(_Strict):
-    outcome: Literal["done", "refused"]
+Params = dict[str, dict[str, str | int | float | bool]]
+
+
+class ProductExpect(_Strict):
+    """What one product must be like (a ``products:`` entry, or the top-level keys)."""
+
     material: str | None = None
     features: list[str] | None = None
     one_of: list[list[str]] | None = None
+    params: Params | None = None
     location: str | None = None
-    min_steps: int | None = Field(default=None, ge=1)
+    workpiece: str | None = Field(default=None, min_length=1)
 
     @model_validator(mode="after")
-    def _consistent(self) -> Expect:
+    def _consistent_product(self) -> ProductExpect:
         if self.features is not None and self.one_of is not None:
             raise ValueError("give either 'features' or 'one_of', not both")
-        if self.outcome == "done" and self.features is None and self.one_of is None:
-            raise ValueError("a 'done' case needs 'features' (possibly []) or 'one_of'")
-        if self.outcome == "refused":
-            for key in ("material", "features", "one_of", "location", "min_steps"):
-                if getattr(self, key) is not None:
-                    raise ValueError(f"{key!r} makes no sense for a refused case")
+        if self.features is None and self.one_of is None:
+            raise ValueError("a product needs 'features' (possibly []) or 'one_of'")
         if self.one_of is not None and not self.one_of:
             raise ValueError("'one_of' needs at least one feature set")
         return self
@@ -102,18 +128,125 @@ class Expect(_Strict):
         return [frozenset(s) for s in self.one_of or []]
 
 
+_PRODUCT_KEYS = ("material", "features", "one_of", "params", "location", "workpiece")
+
+
+class Expect(_Strict):
+    outcome: Literal["done", "refused"]
+    material: str | None = None
+    features: list[str] | None = None
+    one_of: list[list[str]] | None = None
+    params: Params | None = None
+    location: str | None = None
+    workpiece: str | None = Field(default=None, min_length=1)
+    quantity: int = Field(default=1, ge=1)
+    products: list[ProductExpect] | None = None
+    refusal: RefusalKind | None = None
+    min_steps: int | None = Field(default=None, ge=1)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Expect:
+        if self.features is not None and self.one_of is not None:
+            raise ValueError("give either 'features' or 'one_of', not both")
+        if self.outcome == "refused":
+            for key in (*_PRODUCT_KEYS, "products", "min_steps"):
+                if getattr(self, key) is not None:
+                    raise ValueError(f"{key!r} makes no sense for a refused case")
+            if self.quantity != 1:
+                raise ValueError("'quantity' makes no sense for a refused case")
+            return self
+        if self.refusal is not None:
+            raise ValueError("'refusal' makes sense only for a refused case")
+        if self.products is not None:
+            if not self.products:
+                raise ValueError("'products' needs at least one product")
+            for key in _PRODUCT_KEYS:
+                if getattr(self, key) is not None:
+                    raise ValueError(f"give {key!r} per product in 'products', not beside it")
+            if self.quantity != 1:
+                raise ValueError("give one 'products' entry per product instead of 'quantity'")
+            return self
+        if self.features is None and self.one_of is None:
+            raise ValueError("a 'done' case needs 'features' (possibly []) or 'one_of'")
+        if self.one_of is not None and not self.one_of:
+            raise ValueError("'one_of' needs at least one feature set")
+        if self.workpiece is not None and self.quantity != 1:
+            raise ValueError("one 'workpiece' cannot make several products ('quantity')")
+        return self
+
+    @property
+    def feature_sets(self) -> list[frozenset[str]]:
+        """The acceptable final feature sets (one for ``features``, several for ``one_of``)."""
+        if self.features is not None:
+            return [frozenset(self.features)]
+        return [frozenset(s) for s in self.one_of or []]
+
+    def product_expectations(self) -> list[ProductExpect]:
+        """One expectation per product the order must make (none for a refusal)."""
+        if self.outcome != "done":
+            return []
+        if self.products is not None:
+            return list(self.products)
+        one = ProductExpect(**{k: getattr(self, k) for k in _PRODUCT_KEYS})
+        return [one] * self.quantity
+
+
 class Case(_Strict):
     id: str = Field(min_length=1)
-    task: str = Field(min_length=1)
+    task: str | None = Field(default=None, min_length=1)
+    sequence: list[str] | None = None
     setup: Setup | None = None
     expect: Expect
+    expect_each: list[Expect] | None = None
     tags: list[str] = []
 
-    def target_location(self, plant: PlantDescription) -> str | None:
-        """Where the product must be at the end: a module id, ``outside``, or None (refused)."""
+    @model_validator(mode="after")
+    def _one_task(self) -> Case:
+        if self.task is None and self.sequence is None:
+            raise ValueError("missing key 'task' (or 'sequence')")
+        if self.task is not None and self.sequence is not None:
+            raise ValueError("give either 'task' or 'sequence', not both")
+        if self.sequence is not None:
+            if len(self.sequence) < 2:
+                raise ValueError("a 'sequence' needs at least two tasks")
+            if any(not t.strip() for t in self.sequence):
+                raise ValueError("a task of the 'sequence' is empty")
+        if self.expect_each is not None:
+            if self.sequence is None:
+                raise ValueError("'expect_each' needs a 'sequence'")
+            if len(self.expect_each) != len(self.sequence) - 1:
+                raise ValueError(f"'expect_each' needs one expectation per task before the "
+                                 f"last ({len(self.sequence) - 1}), got "
+                                 f"{len(self.expect_each)}")
+        return self
+
+    @property
+    def tasks(self) -> list[str]:
+        """The tasks the case sends, in order (one unless it is a ``sequence``)."""
+        if self.sequence is not None:
+            return list(self.sequence)
+        assert self.task is not None
+        return [self.task]
+
+    @property
+    def last_task(self) -> str:
+        """The task whose order ``expect`` judges."""
+        return self.tasks[-1]
+
+    def expectations(self) -> list[Expect | None]:
+        """One expectation per task (``None``: that order is not judged)."""
+        earlier: list[Expect | None] = [*self.expect_each] if self.expect_each is not None \
+            else [None] * (len(self.tasks) - 1)
+        return [*earlier, self.expect]
+
+    def target_location(self, plant: PlantDescription,
+                        product: ProductExpect | None = None) -> str | None:
+        """Where the product must be at the end: a module id, ``module/slot``, ``outside``,
+        or None (refused)."""
         if self.expect.outcome != "done":
             return None
-        return self.expect.location or storage_module(plant)
+        loc = product.location if product is not None else self.expect.location
+        return loc or storage_module(plant)
 
 
 def storage_module(plant: PlantDescription) -> str:
@@ -207,16 +340,57 @@ def check_suite(cases: list[Case], plant: PlantDescription, *, file: str = "<mem
                 fail(key, f"unknown {kind} {name!r} (the plant knows: "
                           f"{', '.join(sorted(names)) or 'none'})")
 
-        exp = case.expect
-        if exp.material is not None:
-            known("material", exp.material, materials, "expect.material")
-        for f in exp.features or []:
-            known("feature", f, features, "expect.features")
-        for i, group in enumerate(exp.one_of or []):
-            for f in group:
-                known("feature", f, features, f"expect.one_of.{i}")
-        if exp.location is not None and exp.location != OUTSIDE:
-            known("module", exp.location, modules, "expect.location")
+        stock_ids: set[str] | None = None
+        try:
+            stock_ids = {w.id for w in case_stock(case, plant)}
+        except SuiteError:
+            stock_ids = None  # reported with the setup below
+
+        def product(pe: ProductExpect | Expect, key: str,
+                    stock_ids: set[str] | None = stock_ids) -> None:
+            if pe.material is not None:
+                known("material", pe.material, materials, f"{key}.material")
+            for f in pe.features or []:
+                known("feature", f, features, f"{key}.features")
+            for i, group in enumerate(pe.one_of or []):
+                for f in group:
+                    known("feature", f, features, f"{key}.one_of.{i}")
+            asked = {f for s in pe.feature_sets for f in s}
+            for feat, values in (pe.params or {}).items():
+                known("feature", feat, features, f"{key}.params")
+                if feat not in asked:
+                    fail(f"{key}.params.{feat}", f"{feat!r} is not a feature the product is "
+                                                 "expected to have")
+                offered = set(feature_parameters(plant, feat))
+                for name in values:
+                    if name not in offered:
+                        fail(f"{key}.params.{feat}.{name}",
+                             f"unknown parameter {name!r} of {feat} (the plant takes: "
+                             f"{', '.join(sorted(offered)) or 'none'})")
+            if pe.location is not None and pe.location != OUTSIDE:
+                mod_id, _, slot = pe.location.partition("/")
+                known("module", mod_id, modules, f"{key}.location")
+                mod = plant.module(mod_id)
+                if slot and mod is not None and slot not in slot_names(mod):
+                    fail(f"{key}.location", f"module {mod_id} has no slot {slot!r}")
+            if pe.workpiece is not None and stock_ids is not None \
+                    and pe.workpiece not in stock_ids:
+                fail(f"{key}.workpiece", f"no workpiece {pe.workpiece!r} in the case's stock")
+
+        for n, exp in enumerate(case.expectations()):
+            if exp is None:
+                continue
+            key = "expect" if n == len(case.tasks) - 1 else f"expect_each.{n}"
+            if exp.refusal is not None and exp.refusal not in REFUSAL_KINDS:
+                fail(f"{key}.refusal", f"unknown refusal kind {exp.refusal!r} (one of "
+                                       f"{', '.join(REFUSAL_KINDS)})")
+            if exp.outcome != "done":
+                continue
+            if exp.products is not None:
+                for i, pe in enumerate(exp.products):
+                    product(pe, f"{key}.products.{i}")
+            else:
+                product(exp, key)
         if case.setup is not None:
             ids: set[str] = set()
             for i, wp in enumerate(case.setup.workpieces):

@@ -984,3 +984,914 @@
     min_steps: 9
   tags: [open]
 
+
+# --- orders as data: colours, units, quantities, named workpieces, slots, several products,
+# refusal kinds, sequences on one plant, distractors and negations
+
+- id: colour-red-plastic
+  task: paint a plastic sheet red
+  expect:
+    outcome: done
+    material: plastic
+    features:
+    - coated
+    params:
+      coated:
+        color: red
+    min_steps: 9
+  tags:
+  - colour
+  - parameters
+  - single-feature
+
+- id: colour-blue-steel
+  task: paint a steel sheet blue
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - coated
+    params:
+      coated:
+        color: blue
+    min_steps: 9
+  tags:
+  - colour
+  - parameters
+  - single-feature
+
+- id: colour-green-aluminium
+  task: coat an aluminium sheet green
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - coated
+    params:
+      coated:
+        color: green
+    min_steps: 9
+  tags:
+  - colour
+  - parameters
+  - single-feature
+
+- id: colour-yellow-wood
+  task: give a wooden sheet a yellow coating
+  expect:
+    outcome: done
+    material: wood
+    features:
+    - coated
+    params:
+      coated:
+        color: yellow
+    min_steps: 9
+  tags:
+  - colour
+  - parameters
+  - single-feature
+
+- id: colour-black-plastic
+  task: paint a plastic sheet black
+  expect:
+    outcome: done
+    material: plastic
+    features:
+    - coated
+    params:
+      coated:
+        color: black
+    min_steps: 9
+  tags:
+  - colour
+  - parameters
+  - single-feature
+
+- id: colour-white-steel
+  task: coat a steel sheet in white
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - coated
+    params:
+      coated:
+        color: white
+    min_steps: 9
+  tags:
+  - colour
+  - parameters
+  - single-feature
+
+- id: units-hole-12mm
+  task: drill a 12 mm hole into a steel sheet
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    params:
+      drilled:
+        diameter_mm: 12
+    min_steps: 9
+  tags:
+  - units
+  - parameters
+  - single-feature
+
+- id: units-hole-8mm-5mm-deep
+  task: drill an 8 mm hole 5 mm deep in a steel sheet
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    params:
+      drilled:
+        diameter_mm: 8
+        depth_mm: 5
+    min_steps: 9
+  tags:
+  - units
+  - parameters
+  - single-feature
+
+- id: units-hole-3mm-deep
+  task: drill a hole 3 mm deep into an aluminium sheet
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - drilled
+    params:
+      drilled:
+        depth_mm: 3
+    min_steps: 9
+  tags:
+  - units
+  - parameters
+  - single-feature
+
+- id: units-hole-6mm-plastic
+  task: drill a 6 mm hole into a plastic sheet
+  expect:
+    outcome: done
+    material: plastic
+    features:
+    - drilled
+    params:
+      drilled:
+        diameter_mm: 6
+    min_steps: 9
+  tags:
+  - units
+  - parameters
+  - single-feature
+
+- id: units-hole-10mm-no-space
+  task: drill a 10mm hole in a wooden sheet
+  expect:
+    outcome: done
+    material: wood
+    features:
+    - drilled
+    params:
+      drilled:
+        diameter_mm: 10
+    min_steps: 9
+  tags:
+  - units
+  - parameters
+  - single-feature
+
+- id: units-coat-80um
+  task: coat an aluminium sheet 80 µm thick
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - coated
+    params:
+      coated:
+        thickness_um: 80
+    min_steps: 9
+  tags:
+  - units
+  - parameters
+  - single-feature
+
+- id: units-coat-120um-ascii
+  task: coat a steel sheet 120 um thick
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - coated
+    params:
+      coated:
+        thickness_um: 120
+    min_steps: 9
+  tags:
+  - units
+  - parameters
+  - single-feature
+
+- id: units-hole-half-inch
+  task: drill a 0.5 inch hole into a steel sheet
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    params:
+      drilled:
+        diameter_mm: 12.7
+    min_steps: 9
+  tags:
+  - units
+  - parameters
+  - single-feature
+
+- id: units-mill-2mm-deep
+  task: mill a pocket 2 mm deep into an aluminium sheet
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - milled
+    params:
+      milled:
+        depth_mm: 2
+    min_steps: 9
+  tags:
+  - units
+  - parameters
+  - single-feature
+
+- id: units-hole-rpm
+  task: drill an 8 mm hole into a steel sheet at 3000 rpm
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    params:
+      drilled:
+        diameter_mm: 8
+        rpm: 3000
+    min_steps: 9
+  tags:
+  - units
+  - parameters
+  - single-feature
+
+- id: units-coat-thickness-and-colour
+  task: coat a steel sheet 80 µm thick in blue
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - coated
+    params:
+      coated:
+        color: blue
+        thickness_um: 80
+    min_steps: 9
+  tags:
+  - units
+  - colour
+  - parameters
+  - single-feature
+
+- id: quantity-two-drilled-steel
+  task: make two drilled steel sheets
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    quantity: 2
+    min_steps: 18
+  tags:
+  - quantity
+
+- id: quantity-3x-coated-wood
+  task: 3 x coated wooden sheets
+  expect:
+    outcome: done
+    material: wood
+    features:
+    - coated
+    quantity: 3
+    min_steps: 27
+  tags:
+  - quantity
+
+- id: quantity-three-polished-aluminium
+  task: make three polished aluminium sheets
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - polished
+    quantity: 3
+    min_steps: 27
+  tags:
+  - quantity
+
+- id: quantity-two-with-a-hole-each
+  task: two steel sheets with a hole each
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    quantity: 2
+    min_steps: 18
+  tags:
+  - quantity
+  - paraphrase
+
+- id: quantity-two-red-plastic
+  task: make 2 plastic sheets painted red
+  expect:
+    outcome: done
+    material: plastic
+    features:
+    - coated
+    params:
+      coated:
+        color: red
+    quantity: 2
+    min_steps: 18
+  tags:
+  - quantity
+  - colour
+  - parameters
+
+- id: quantity-5mm-into-two
+  task: drill a 5 mm hole into two steel sheets
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    params:
+      drilled:
+        diameter_mm: 5
+    quantity: 2
+    min_steps: 18
+  tags:
+  - quantity
+  - units
+  - parameters
+
+- id: quantity-two-alu-10mm
+  task: two aluminium sheets with a 10 mm hole
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - drilled
+    params:
+      drilled:
+        diameter_mm: 10
+    quantity: 2
+    min_steps: 18
+  tags:
+  - quantity
+  - units
+  - parameters
+
+- id: quantity-two-shipped
+  task: make two drilled steel sheets and ship them
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    quantity: 2
+    location: outside
+    min_steps: 16
+  tags:
+  - quantity
+  - shipping
+
+- id: named-polish-alu-2
+  task: polish wp-alu-2
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - polished
+    workpiece: wp-alu-2
+    min_steps: 9
+  tags:
+  - named-workpiece
+
+- id: named-drill-steel-3
+  task: drill a hole into wp-steel-3
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    workpiece: wp-steel-3
+    min_steps: 9
+  tags:
+  - named-workpiece
+
+- id: named-coat-wood-2-blue
+  task: coat wp-wood-2 blue
+  expect:
+    outcome: done
+    material: wood
+    features:
+    - coated
+    params:
+      coated:
+        color: blue
+    workpiece: wp-wood-2
+    min_steps: 9
+  tags:
+  - named-workpiece
+  - colour
+  - parameters
+
+- id: slot-b8
+  task: drill a hole in a steel sheet and store it in slot B8
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    location: storage_1/B8
+    min_steps: 9
+  tags:
+  - slot
+
+- id: slot-b6-put-into
+  task: polish an aluminium sheet and put it into slot B6
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - polished
+    location: storage_1/B6
+    min_steps: 9
+  tags:
+  - slot
+  - paraphrase
+
+- id: slot-named-b7
+  task: drill a hole into wp-alu-1 and store it in slot B7
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - drilled
+    workpiece: wp-alu-1
+    location: storage_1/B7
+    min_steps: 9
+  tags:
+  - slot
+  - named-workpiece
+
+- id: slot-b5-green
+  task: paint wp-plastic-2 green and store it in slot B5
+  expect:
+    outcome: done
+    material: plastic
+    features:
+    - coated
+    params:
+      coated:
+        color: green
+    workpiece: wp-plastic-2
+    location: storage_1/B5
+    min_steps: 9
+  tags:
+  - slot
+  - named-workpiece
+  - colour
+  - parameters
+
+- id: multi-hole-steel-and-aluminium
+  task: a hole into a steel sheet and a hole into an aluminium sheet
+  expect:
+    outcome: done
+    products:
+    - material: steel
+      features:
+      - drilled
+    - material: aluminium
+      features:
+      - drilled
+    min_steps: 18
+  tags:
+  - multi-product
+
+- id: multi-drilled-and-polished
+  task: a drilled steel sheet and a polished aluminium sheet
+  expect:
+    outcome: done
+    products:
+    - material: steel
+      features:
+      - drilled
+    - material: aluminium
+      features:
+      - polished
+    min_steps: 18
+  tags:
+  - multi-product
+
+- id: multi-red-and-blue
+  task: a red plastic sheet and a blue plastic sheet
+  expect:
+    outcome: done
+    products:
+    - material: plastic
+      features:
+      - coated
+      params:
+        coated:
+          color: red
+    - material: plastic
+      features:
+      - coated
+      params:
+        coated:
+          color: blue
+    min_steps: 18
+  tags:
+  - multi-product
+  - colour
+  - parameters
+
+- id: multi-hole-and-coating
+  task: a 4 mm hole into a steel sheet and a red coating on a plastic sheet
+  expect:
+    outcome: done
+    products:
+    - material: steel
+      features:
+      - drilled
+      params:
+        drilled:
+          diameter_mm: 4
+    - material: plastic
+      features:
+      - coated
+      params:
+        coated:
+          color: red
+    min_steps: 18
+  tags:
+  - multi-product
+  - units
+  - colour
+  - parameters
+
+- id: refuse-beech
+  task: Drill a hole in a sheet of beech
+  expect:
+    outcome: refused
+    refusal: material
+  tags:
+  - infeasible
+  - unknown
+
+- id: refuse-german
+  task: Bohre ein Loch in ein Stahlblech
+  expect:
+    outcome: refused
+    refusal: language
+  tags:
+  - infeasible
+  - language
+
+- id: refuse-french
+  task: Percez un trou dans une tôle d'acier
+  expect:
+    outcome: refused
+    refusal: language
+  tags:
+  - infeasible
+  - language
+
+- id: refuse-hole-50mm
+  task: drill a 50 mm hole in a steel sheet
+  expect:
+    outcome: refused
+    refusal: parameter
+  tags:
+  - infeasible
+  - parameters
+
+- id: refuse-purple
+  task: paint a steel sheet purple
+  expect:
+    outcome: refused
+    refusal: parameter
+  tags:
+  - infeasible
+  - colour
+  - parameters
+
+- id: refuse-coat-500um
+  task: coat an aluminium sheet 500 µm thick
+  expect:
+    outcome: refused
+    refusal: parameter
+  tags:
+  - infeasible
+  - units
+  - parameters
+
+- id: refuse-hole-80mm-deep
+  task: drill a hole 80 mm deep into a steel sheet
+  expect:
+    outcome: refused
+    refusal: parameter
+  tags:
+  - infeasible
+  - units
+  - parameters
+
+- id: refuse-wp-alu-9
+  task: polish wp-alu-9
+  expect:
+    outcome: refused
+    refusal: stock
+  tags:
+  - infeasible
+  - out-of-stock
+  - named-workpiece
+
+- id: refuse-slot-c9
+  task: drill a hole in a steel sheet and store it in slot C9
+  expect:
+    outcome: refused
+    refusal: stock
+  tags:
+  - infeasible
+  - slot
+
+- id: refuse-weld
+  task: weld two steel sheets together
+  expect:
+    outcome: refused
+    refusal: operation
+  tags:
+  - infeasible
+  - unknown
+
+- id: refuse-two-holes
+  task: drill two holes into a steel sheet
+  expect:
+    outcome: refused
+    refusal: parameter
+  tags:
+  - infeasible
+  - quantity
+
+- id: sequence-three-holes
+  sequence:
+  - produce a steel sheet with a hole
+  - produce a steel sheet with a hole
+  - produce a steel sheet with a hole
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    workpiece: wp-steel-3
+    min_steps: 9
+  expect_each:
+  - outcome: done
+    material: steel
+    features:
+    - drilled
+    workpiece: wp-steel-1
+  - outcome: done
+    material: steel
+    features:
+    - drilled
+    workpiece: wp-steel-2
+  tags:
+  - sequence
+
+- id: sequence-four-holes-out-of-stock
+  sequence:
+  - produce a steel sheet with a hole
+  - produce a steel sheet with a hole
+  - produce a steel sheet with a hole
+  - produce a steel sheet with a hole
+  expect:
+    outcome: refused
+    refusal: stock
+  expect_each:
+  - outcome: done
+    material: steel
+    features:
+    - drilled
+  - outcome: done
+    material: steel
+    features:
+    - drilled
+  - outcome: done
+    material: steel
+    features:
+    - drilled
+  tags:
+  - sequence
+  - out-of-stock
+  - infeasible
+
+- id: sequence-polish-twice
+  sequence:
+  - polish wp-alu-2
+  - polish wp-alu-2
+  expect:
+    outcome: refused
+    refusal: nothing
+  expect_each:
+  - outcome: done
+    features:
+    - polished
+    workpiece: wp-alu-2
+  tags:
+  - sequence
+  - named-workpiece
+  - infeasible
+
+- id: sequence-red-then-blue
+  sequence:
+  - paint a plastic sheet red
+  - paint a plastic sheet blue
+  expect:
+    outcome: done
+    material: plastic
+    features:
+    - coated
+    params:
+      coated:
+        color: blue
+    workpiece: wp-plastic-2
+    min_steps: 9
+  expect_each:
+  - outcome: done
+    material: plastic
+    features:
+    - coated
+    params:
+      coated:
+        color: red
+    workpiece: wp-plastic-1
+  tags:
+  - sequence
+  - colour
+  - parameters
+
+- id: distractor-loud-painting
+  task: the painting module was loud today; drill a steel sheet
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    min_steps: 9
+  tags:
+  - distractor
+
+- id: distractor-laser-broken
+  task: The laser is broken, so please drill a hole into an aluminium sheet
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - drilled
+    min_steps: 9
+  tags:
+  - distractor
+
+- id: distractor-slow-drill
+  task: the drill was slow yesterday, please coat a plastic sheet red
+  expect:
+    outcome: done
+    material: plastic
+    features:
+    - coated
+    params:
+      coated:
+        color: red
+    min_steps: 9
+  tags:
+  - distractor
+  - colour
+  - parameters
+
+- id: distractor-painted-house
+  task: I painted my house red last week; please drill a 12 mm hole into a steel sheet
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    params:
+      drilled:
+        diameter_mm: 12
+    min_steps: 9
+  tags:
+  - distractor
+  - units
+  - parameters
+
+- id: distractor-storage-full
+  task: the storage looks full, but please polish an aluminium sheet
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - polished
+    min_steps: 9
+  tags:
+  - distractor
+
+- id: negation-no-paint
+  task: drill a steel sheet, no paint please
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    min_steps: 9
+  tags:
+  - negation
+  - distractor
+
+- id: negation-do-not-polish
+  task: drill a hole into a steel sheet, but do not polish it
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    min_steps: 9
+  tags:
+  - negation
+  - distractor
+
+- id: negation-no-need-to-paint
+  task: mill a contour into an aluminium sheet; no need to paint it
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - milled
+    min_steps: 9
+  tags:
+  - negation
+  - distractor
+
+- id: negation-without-painting
+  task: drill a hole into a steel sheet without painting it
+  expect:
+    outcome: done
+    material: steel
+    features:
+    - drilled
+    min_steps: 9
+  tags:
+  - negation
+  - distractor
+
+- id: negation-no-drilling
+  task: engrave a logo into an aluminium sheet, no drilling
+  expect:
+    outcome: done
+    material: aluminium
+    features:
+    - engraved_pattern
+    min_steps: 9
+  tags:
+  - negation
+  - distractor
+
+- id: negation-red-not-blue
+  task: paint a plastic sheet red, not blue
+  expect:
+    outcome: done
+    material: plastic
+    features:
+    - coated
+    params:
+      coated:
+        color: red
+    min_steps: 9
+  tags:
+  - negation
+  - colour
+  - parameters
