@@ -53,6 +53,7 @@ class FirstPlan:
     outcome: str  # planned | refused | unreadable
     steps: list[dict[str, Any]] = field(default_factory=list)
     workpiece: str | None = None
+    kind: str | None = None  # a refusal's kind
 
 
 @dataclass
@@ -131,7 +132,7 @@ def _first_round(case: Case, plant: PlantDescription, start: PlantState,
     if first.outcome == "unreadable":
         obs = Observation("failed", start, [], initial, reason="the answer could not be read")
     elif first.outcome != "planned":
-        obs = Observation("refused", start, [], initial)
+        obs = Observation("refused", start, [], initial, kind=first.kind)
     else:
         sim = simulate_plan(plant, start, first.steps, first.workpiece)
         obs = Observation("failed" if sim.error else "done", sim.state, sim.events, initial,
@@ -207,7 +208,9 @@ def run_case(executor: Executor, case: Case, plant: PlantDescription, sample: in
     result.llm_calls, result.tokens_in, result.tokens_out = (ex.llm_calls, ex.tokens_in,
                                                              ex.tokens_out)
     result.makespan_s = ex.makespan_s
-    if ex.first_plan is not None:
+    # the first answer is simulated for one workpiece: judged only where one is made
+    single = case.expect.quantity == 1 and not case.expect.products
+    if ex.first_plan is not None and single:
         result.first_round = _first_round(case, plant, begun, initial, ex.first_plan,
                                           verdict.min_steps)
     return result

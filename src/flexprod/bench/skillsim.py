@@ -64,10 +64,12 @@ def simulate_plan(plant: PlantDescription, state: PlantState, steps: list[dict[s
     done: list[str] = []
 
     def event(mod: ModuleSpec, func: str, *, src: str | None = None, dst: str | None = None,
-              feats: list[str] | None = None, checks: list[str] | None = None) -> None:
+              feats: list[str] | None = None, checks: list[str] | None = None,
+              params: dict[str, Any] | None = None) -> None:
         events.append({
             "seq": len(events) + 1, "time_s": float(len(events)), "module": mod.id,
-            "component": None, "kind": "call", "functionality": func, "params": {},
+            "component": None, "kind": "call", "functionality": func,
+            "params": dict(params or {}),
             "workpiece": product, "message": "",
             "data": {"added_features": feats or [], "added_checks": checks or [],
                      "moved_from": src, "moved_to": dst, "duration_s": 0.0}})
@@ -157,6 +159,7 @@ def simulate_plan(plant: PlantDescription, state: PlantState, steps: list[dict[s
                     checks = [c for c in skill.adds_checks if c not in wp.checks]
                     wp.features.extend(feats)
                     wp.checks.extend(checks)
-                    event(mod, _func_for(mod, skill, False), feats=feats, checks=checks)
+                    event(mod, _func_for(mod, skill, False), feats=feats, checks=checks,
+                          params=params)
         done.append(skill_id)
     return SkillRun(st, events, product, len(done), None, done)

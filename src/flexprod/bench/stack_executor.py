@@ -101,7 +101,7 @@ class StackExecutor:
         if first is None:
             return FirstPlan("unreadable") if llm_calls else None
         if first != "planned":
-            return FirstPlan(str(first))
+            return FirstPlan(str(first), kind=plan.get("kind") or detail.get("kind"))
         steps = list(plan.get("first_round_steps") or [])
         named = (str(s["params"]["workpiece"]) for s in steps
                  if (s.get("params") or {}).get("workpiece"))
