@@ -23,6 +23,7 @@ from flexprod.agents.task import TaskRequest
 from flexprod.agents.types import SkillStep
 from flexprod.model.description import ModuleSpec, PlantDescription, SkillSpec
 from flexprod.model.order import Order, ProductOrder, resolve_destination
+from flexprod.model.rules import order_broken
 from flexprod.model.semantics import skill_applicable
 from flexprod.model.skills import (
     MOVER_KINDS,
@@ -135,8 +136,7 @@ class SkillSearch:
                        and rule_applies(r, wp)]
         self.after = frozenset(str(r.params["check"]) for r in rules
                                if r.kind == "check_after_processing")
-        self.orders = [(frozenset(r.params["first"]), frozenset(r.params["then"]))
-                       for r in rules if r.kind == "order"]
+        self.orders = [r for r in rules if r.kind == "order"]
         ends = [r for r in rules if r.kind == "ends_with"]
         self.end_kinds = {"ship"} if ship else {"store"}
         if ends:
@@ -238,10 +238,8 @@ class SkillSearch:
                 return None
             if any(str(r.params["check"]) not in node.checks for r in self.before):
                 return None
-            added = (node.features - frozenset(self.wp.features)) | node.redone
-            for first, then in self.orders:
-                if adds & first and added & then:
-                    return None
+            if any(order_broken(rule, node.features, adds) for rule in self.orders):
+                return None
             return _Node(mod.id, node.features | adds, node.checks, frozenset(), True, False,
                          node.redone | (adds & self.rework))
         if skill.kind == "check":

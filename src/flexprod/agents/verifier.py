@@ -34,6 +34,7 @@ from flexprod.agents.types import FunctionalityCall, SkillStep
 from flexprod.errors import AgentError, OrderError, ParameterError, PlantError
 from flexprod.model.description import PlantDescription, RuleSpec
 from flexprod.model.order import ProductOrder, resolve_destination
+from flexprod.model.rules import Happening, rule_violations
 from flexprod.model.semantics import (
     apply_call,
     failed_preconditions,
@@ -41,14 +42,13 @@ from flexprod.model.semantics import (
     validate_params,
 )
 from flexprod.model.skills import (
-    MOVER_KINDS,
     destination_parameter,
+    is_mover,
     material_limit_reason,
     order_parameters,
-    rule_applies,
     step_parameters,
 )
-from flexprod.model.state import PlantState, WorkpieceState
+from flexprod.model.state import OUTSIDE, PlantState, WorkpieceState
 from flexprod.twin.view import TwinPlant
 
 __all__ = ["verify_operator", "verify_process"]
@@ -120,13 +120,6 @@ def verify_process(twin: TwinPlant, state: PlantState, steps: list[SkillStep], *
         out.append(f"workpiece {initial.id} is not in stock in a storage (it is at {where})")
     if product is not None:
         out.extend(_fits_product(initial, product))
-    # -- rules on the shape of the plan
-    for rule in _rule(plant, "starts_with"):
-        if kinds[0] not in rule.params["kinds"]:
-            out.append(f"{_label(rule)}: the plan starts with {steps[0].skill}")
-    for rule in _rule(plant, "ends_with"):
-        if kinds[-1] not in rule.params["kinds"]:
-            out.append(f"{_label(rule)}: the plan ends with {steps[-1].skill}")
     if product is not None:
         if product.ships and kinds[-1] != "ship":
             out.append("the task asks to send the product out, but the plan does not end by "
@@ -232,7 +225,8 @@ def _order_names(plant: PlantDescription, step: SkillStep) -> set[str]:
 
 def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: list[str | None],
           initial: WorkpieceState, req: ProductOrder | None) -> list[str]:
-    """Follow the workpiece step by step and check location, rules and limits."""
+    """Follow the workpiece step by step: where it is, what each step adds, what the order
+    asks; the process rules are checked on the resulting history (:mod:`model.rules`)."""
     plant = twin.description
     out: list[str] = []
     ref = state.location(initial.id)
@@ -242,16 +236,15 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
     processed = False
     rework = set(req.rework) & set(initial.features) if req else set()
     redone: set[str] = set()
-    before = [r for r in _rule(plant, "check_before_processing") if rule_applies(r, initial)]
-    after = _rule(plant, "check_after_processing")
-    orders = _rule(plant, "order")
-    r2 = _rule(plant, "transport_between_modules")
-    r2_label = f"{_label(r2[0])}: " if r2 else ""
+    ruled = {str(r.params["check"]) for r in plant.rules
+             if r.kind in ("check_before_processing", "check_after_processing")}
+    after = {str(r.params["check"]) for r in _rule(plant, "check_after_processing")}
+    history: list[Happening] = []
     prev_kind: str | None = None
     ended_at: int | None = None
     for i, (step, kind) in enumerate(zip(steps, kinds, strict=True), start=1):
         mod = plant.module(step.module)
-        assert mod is not None
+        assert mod is not None and kind is not None
         skill = mod.skill(step.skill)
         assert skill is not None
         tag = f"step {i} ({step.skill} on {step.module})"
@@ -260,12 +253,15 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
             break
         wp = WorkpieceState(initial.id, initial.material, initial.shape, sorted(features),
                             sorted(checks), initial.returned)
+        moved: tuple[str | None, str | None] = (None, None)
+        made: set[str] = set()
+        passed: set[str] = set()
         if kind == "retrieve":
             if i != 1:
                 out.append(f"{tag}: a workpiece can only be retrieved at the start")
             elif loc != mod.id:
                 out.append(f"{tag}: workpiece {initial.id} is not in the {mod.name}")
-            loc = mod.id
+            moved, loc = (mod.id, mod.id), mod.id
         elif kind == "transport":
             src, dst = step.params.get("from"), step.params.get("to")
             if prev_kind == "transport":
@@ -275,19 +271,17 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
             dmod = plant.module(str(dst))
             if dst == src:
                 out.append(f"{tag}: transports from {src} to the same module")
-            elif dmod is not None and all(s.kind in MOVER_KINDS for s in dmod.skills):
+            elif dmod is not None and is_mover(dmod):
                 out.append(f"{tag}: the destination {dst} is not a production module")
-            loc = str(dst)
+            moved, loc = (str(src), str(dst)), str(dst)
         elif kind == "ship":
             src = step.params.get("from")
             if src != loc:
                 out.append(f"{tag}: takes the product from {src}, but it is at {loc}")
-            ended_at = i
+            moved, ended_at = (str(src), OUTSIDE), i
         else:
-            if loc != mod.id:
-                out.append(f"{r2_label}{tag}: the workpiece is at {loc}; a transport from "
-                           f"{loc} to {mod.id} is needed before this step")
-                loc = mod.id
+            if loc != mod.id:  # reported by the transport rule on the history
+                moved, loc = (loc, mod.id), mod.id
             failed = skill_applicable(skill, wp)
             if failed:
                 out.append(f"{tag}: cannot be applied to {initial.id}: {'; '.join(failed)}")
@@ -296,47 +290,31 @@ def _walk(twin: TwinPlant, state: PlantState, steps: list[SkillStep], kinds: lis
                 out.append(f"{tag}: {limit}")
             if kind == "store":
                 ended_at = i
+                if moved == (None, None):
+                    moved = (mod.id, mod.id)
             elif kind == "process":
-                adds = set(skill.adds_features)
-                if adds <= features and not adds & rework - redone:
+                made = set(skill.adds_features)
+                if made <= features and not made & rework - redone:
                     out.append(f"{tag}: adds nothing: the workpiece is already "
-                               f"{_features_text(adds)}")
-                for rule in before:
-                    check = str(rule.params["check"])
-                    if check not in checks:
-                        out.append(f"{_label(rule)}: {tag} processes {initial.id} before the "
-                                   f"check {check}")
-                added = (features - set(initial.features)) | redone
-                for rule in orders:
-                    first, then = set(rule.params["first"]), set(rule.params["then"])
-                    if adds & first and added & then:
-                        out.append(f"{_label(rule)}: {tag} adds {_features_text(adds & first)} "
-                                   f"after {_features_text(added & then)}")
-                features |= adds
-                redone |= adds & rework
-                fresh = set()
-                processed = True
+                               f"{_features_text(made)}")
+                features |= made
+                redone |= made & rework
+                fresh, processed = set(), True
             elif kind == "check":
-                adds = set(skill.adds_checks)
-                wanted = {str(r.params["check"]) for r in after} | {
-                    str(r.params["check"]) for r in before}
-                if req is not None:
-                    wanted |= set(req.checks)
-                if adds <= checks and adds <= fresh:
+                passed = set(skill.adds_checks)
+                wanted = ruled | (set(req.checks) if req is not None else set())
+                if passed <= checks and passed <= fresh:
                     out.append(f"{tag}: adds nothing: the check was already passed")
-                elif not adds & wanted and not (processed and adds & {
-                        str(r.params["check"]) for r in after}):
-                    out.append(f"{tag}: the check {_features_text(adds)} is not needed "
+                elif not passed & wanted and not (processed and passed & after):
+                    out.append(f"{tag}: the check {_features_text(passed)} is not needed "
                                "by the task or the rules")
-                checks |= adds
-                fresh |= adds
+                checks |= passed
+                fresh |= passed
+        history.append(Happening(tag, frozenset({kind}), frozenset(made), frozenset(passed),
+                                 *moved))
         prev_kind = kind
-    if processed:
-        for rule in after:
-            check = str(rule.params["check"])
-            if check not in fresh:
-                out.append(f"{_label(rule)}: the workpiece does not pass {check} after its last "
-                           "processing step")
+    out.extend(f"{_label(rule)}: {msg}" for rule, msg in rule_violations(plant, history,
+                                                                         initial))
     if req is not None:
         want = set(initial.features) | set(req.features)
         if features != want:

@@ -34,8 +34,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from flexprod.bench.suite import Case, Expect, ProductExpect, storage_module
-from flexprod.model.description import PlantDescription, RuleSpec
-from flexprod.model.skills import CallMeaning, applied_parameters, call_meaning, rule_applies
+from flexprod.model.description import PlantDescription
+from flexprod.model.rules import Happening
+from flexprod.model.rules import rule_violations as broken_rules
+from flexprod.model.skills import CallMeaning, applied_parameters, call_meaning
 from flexprod.model.state import OUTSIDE, PlantState, WorkpieceState
 
 __all__ = ["Observation", "Verdict", "find_product", "find_products", "judge", "log_steps",
@@ -108,27 +110,11 @@ def _module_of(place: Any) -> str | None:
     return text.split("/", 1)[0]
 
 
-@dataclass(frozen=True)
-class _Step:
-    """One call event on the product, with its meaning."""
-
-    seq: int
-    module: str
-    functionality: str
-    features: frozenset[str]
-    checks: frozenset[str]
-    kinds: frozenset[str]
-    moved_from: str | None
-    moved_to: str | None
-
-    @property
-    def label(self) -> str:
-        return f"{self.module}.{self.functionality} (event {self.seq})"
-
-
-def _history(plant: PlantDescription, events: list[dict[str, Any]], product: str) -> list[_Step]:
+def _history(plant: PlantDescription, events: list[dict[str, Any]],
+             product: str) -> list[Happening]:
+    """The product's calls in the event log, with what each made and where it moved it."""
     meanings = _call_meanings(plant)
-    steps: list[_Step] = []
+    steps: list[Happening] = []
     for i, ev in enumerate(events):
         if ev.get("kind") != "call" or ev.get("workpiece") != product:
             continue
@@ -137,12 +123,11 @@ def _history(plant: PlantDescription, events: list[dict[str, Any]], product: str
         meaning = meanings.get((module, func), _NOTHING)
         feats = set(data.get("added_features") or []) | meaning.features
         chks = set(data.get("added_checks") or []) | meaning.checks
-        steps.append(_Step(
-            seq=int(ev.get("seq", i)), module=module, functionality=func,
-            features=frozenset(feats), checks=frozenset(chks), kinds=meaning.kinds,
+        steps.append(Happening(
+            label=f"{module}.{func} (event {int(ev.get('seq', i))})", kinds=meaning.kinds,
+            features=frozenset(feats), checks=frozenset(chks),
             moved_from=_module_of(data.get("moved_from")),
-            moved_to=_module_of(data.get("moved_to")),
-        ))
+            moved_to=_module_of(data.get("moved_to"))))
     return steps
 
 
@@ -151,80 +136,10 @@ def _history(plant: PlantDescription, events: list[dict[str, Any]], product: str
 
 def rule_violations(plant: PlantDescription, events: list[dict[str, Any]], product: str,
                     initial: WorkpieceState) -> list[str]:
-    """Every process rule of the plant that the product's history in the event log broke."""
-    history = _history(plant, events, product)
-    moves = [s for s in history if s.moved_to is not None]
-    processing = [i for i, s in enumerate(history) if s.features]
-    transports = {m.id for m in plant.modules
-                  if any(k.kind in ("transport", "ship") for k in m.skills)}
-    # the kinds that end a process: from the plant's ends_with rules, else storing or shipping
-    ending = {str(k) for r in plant.rules if r.kind == "ends_with"
-              for k in r.params.get("kinds", [])} or {"store", "ship"}
-    out: list[str] = []
-    for rule in plant.rules:
-        out.extend(f"{rule.id} ({rule.kind}): {msg}"
-                   for msg in _check_rule(rule, history, moves, processing, transports, ending,
-                                          initial))
-    return out
-
-
-def _check_rule(rule: RuleSpec, history: list[_Step], moves: list[_Step], processing: list[int],
-                transports: set[str], ending: set[str], initial: WorkpieceState) -> list[str]:
-    p = rule.params
-    if rule.kind in ("starts_with", "ends_with"):
-        kinds = set(p.get("kinds", []))
-        if not moves:
-            return ["the product never moved"]
-        step = moves[0] if rule.kind == "starts_with" else moves[-1]
-        if not step.kinds & kinds:
-            where = "first" if rule.kind == "starts_with" else "last"
-            return [f"the product's {where} movement was {step.label}, not part of a "
-                    f"{'/'.join(sorted(kinds))} skill"]
-        return []
-    if rule.kind == "transport_between_modules":
-        return [f"{s.label} moved the product from {s.moved_from} to {s.moved_to} "
-                "without a transport"
-                for s in moves
-                if s.moved_from is not None and s.moved_to is not None
-                and s.moved_from != s.moved_to
-                and s.moved_from not in transports and s.moved_to not in transports
-                and s.moved_to != OUTSIDE]
-    if rule.kind == "check_before_processing":
-        check = str(p["check"])
-        if not rule_applies(rule, initial):
-            return []
-        if not processing:
-            return []
-        first = processing[0]
-        if any(check in s.checks for s in history[:first]):
-            return []
-        return [f"{history[first].label} processed the product before the check {check!r}"]
-    if rule.kind == "check_after_processing":
-        check = str(p["check"])
-        if not processing:
-            return []
-        last = processing[-1]
-        after = [i for i, s in enumerate(history) if i > last and check in s.checks]
-        if not after:
-            return [f"no check {check!r} after the last processing step "
-                    f"{history[last].label}"]
-        if moves and moves[-1].kinds & ending:
-            end = history.index(moves[-1])
-            if after[0] > end:
-                return [f"the check {check!r} came after the product was stored or shipped"]
-        return []
-    if rule.kind == "order":
-        first_f, then_f = set(p.get("first", [])), set(p.get("then", []))
-        done_then = bool(set(initial.features) & then_f)
-        violations: list[str] = []
-        for s in history:
-            if done_then and s.features & first_f:
-                violations.append(f"{s.label} added {', '.join(sorted(s.features & first_f))} "
-                                  f"after {', '.join(sorted(then_f))}")
-            if s.features & then_f:
-                done_then = True
-        return violations
-    return []  # only_necessary: measured by ``minimal``, not by ``solved``
+    """Every process rule of the plant that the product's history in the event log broke
+    (the rules' meaning: :mod:`flexprod.model.rules`)."""
+    return [f"{rule.id} ({rule.kind}): {msg}"
+            for rule, msg in broken_rules(plant, _history(plant, events, product), initial)]
 
 
 # --- what the log shows -------------------------------------------------------------------
