@@ -141,8 +141,9 @@ class ManagerAgent:
                 out.append(self._from_planner(task, twin, state, result, start))
             else:
                 many = got.order.workpieces > 1
-                text = product_text(twin.description, result.product) if (
-                    many and result.product is not None) else task
+                one = result.product.model_copy(update={"quantity": 1}) if (
+                    result.product is not None) else None
+                text = product_text(twin.description, one) if many and one else task
                 out.append(self._from_model(text, twin, state, result))
             out[-1].order = got.order
             out[-1].product = result.product
