@@ -248,3 +248,77 @@ def test_a_new_module_with_new_parameters_needs_no_code() -> None:
     assert props["properties"]["deburred"]["properties"]["grit"]["enum"] == ["fine", "coarse"]
     refused = plan_task_order("deburr a steel sheet 9 mm deep", twin, state)
     assert refused.kind == "parameter" and "0.5–4 mm" in (refused.reason or "")
+
+
+@pytest.mark.parametrize(("task", "expected"), [
+    # found by trying the system as a customer would (each was dropped or misread before)
+    ("drill a hole in wp-steel-1 and wp-steel-3",
+     "1 × wp-steel-1 (steel) · drilled · to storage_1; "
+     "1 × wp-steel-3 (steel) · drilled · to storage_1"),
+    ("polish wp-alu-1 & wp-alu-2", "1 × wp-alu-1 (aluminium) · polished · to storage_1; "
+     "1 × wp-alu-2 (aluminium) · polished · to storage_1"),
+    ('drill a 1/2" hole in a steel sheet', "1 × steel sheet · drilled (diameter 12.7 mm) · "
+     "to storage_1"),
+    ("drill an eight millimetre hole in a steel sheet",
+     "1 × steel sheet · drilled (diameter 8 mm) · to storage_1"),
+    ("drill a 8,5 mm hole in a steel sheet",
+     "1 × steel sheet · drilled (diameter 8.5 mm) · to storage_1"),
+    ("engrave the text ACME on a steel sheet",
+     "1 × steel sheet · engraved_pattern (pattern ACME) · to storage_1"),
+    ("engrave a star pattern on an aluminium sheet",
+     "1 × aluminium sheet · engraved_pattern (pattern star) · to storage_1"),
+    ("drill a hole in a steel sheet and in an aluminium sheet, ship both",
+     "1 × steel sheet · drilled · shipped out; 1 × aluminium sheet · drilled · shipped out"),
+    ("half a dozen aluminium sheets painted blue",
+     "6 × aluminium sheet · coated blue · to storage_1"),
+    ("steel sheet painted red x2", "2 × steel sheet · coated red · to storage_1"),
+    ("steel sheet painted red, qty 2", "2 × steel sheet · coated red · to storage_1"),
+    ("I polished my shoes today; please drill a hole into an aluminium sheet",
+     "1 × aluminium sheet · drilled · to storage_1"),
+    ("drill a hole into a steel sheet (the painted ones are in slot B8)",
+     "1 × steel sheet · drilled · to storage_1"),
+    ("one red plastic sheet and two blue steel sheets",
+     "1 × plastic sheet · coated red · to storage_1; 2 × steel sheet · coated blue · "
+     "to storage_1"),
+    ("paint a steel sheet red and a plastic sheet blue",
+     "1 × steel sheet · coated red · to storage_1; 1 × plastic sheet · coated blue · "
+     "to storage_1"),
+    ("paint a steel sheet red and put a blue logo on it",
+     "1 × steel sheet · coated red · painted_pattern blue · to storage_1"),
+])
+def test_what_customers_write(twin: TwinPlant, state: PlantState, task: str,
+                              expected: str) -> None:
+    got = understand(task, twin, state)
+    assert got.order is not None, got.reason
+    assert order_text(twin.description, got.order) == expected
+
+
+@pytest.mark.parametrize(("task", "kind", "word"), [
+    ("polish an aluminium sheet three times", "parameter", "three times"),
+    ("drill a hole in a steel sheet twice", "parameter", "twice"),
+    ("a few aluminium sheets with a hole", "parameter", "say how many"),
+    ("some plastic sheets painted white", "parameter", "say how many"),
+    ("make two red steel sheets and store them in slot B8", "stock", "slot B8"),
+    ("5 aluminium sheets painted blue", "stock", "only 3 are in stock"),
+    ("drill a hole in a steel tube", "material", "tube"),
+    ("drill a steel sheet and label it \"X1\"", "parameter", "'X1'"),
+])
+def test_what_customers_write_that_cannot_be_honoured(twin: TwinPlant, state: PlantState,
+                                                      task: str, kind: str,
+                                                      word: str) -> None:
+    got = plan_task_order(task, twin, state)
+    assert not got.planned and got.kind == kind and word in (got.reason or ""), \
+        (got.kind, got.reason)
+
+
+def test_json_type_errors_and_clashes_say_what_is_wrong(twin: TwinPlant,
+                                                        state: PlantState) -> None:
+    got = understand_order(Order.model_validate({"products": [
+        {"features": {"drilled": {"diameter_mm": "8"}}}]}), twin)
+    assert got.kind == "parameter" and "expected a number" in (got.reason or "")
+    from flexprod.agents.planner import plan_order
+
+    clash = plan_order(Order.model_validate({"products": [
+        {"workpiece": "wp-alu-2", "material": "steel", "features": {"drilled": {}}}]}),
+        twin, state)
+    assert clash.kind == "material" and "wp-alu-2 is aluminium" in (clash.reason or "")

@@ -74,7 +74,7 @@ def test_out_of_stock_is_refused(twin: TwinPlant, state: PlantState) -> None:
     for slot in ["A1", "A2", "A3"]:
         state.places["storage_1"][slot] = None
     result = plan_task("produce a steel sheet with a hole", twin, state)
-    assert not result.planned and "no raw steel workpiece is in stock" in (result.reason or "")
+    assert not result.planned and "no raw steel sheet is in stock" in (result.reason or "")
     # a returned product that is not there
     result = plan_task(RETURNED_TASK, twin, state)
     assert not result.planned and "returned" in (result.reason or "")

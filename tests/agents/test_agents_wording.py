@@ -41,11 +41,11 @@ PLANNED: list[tuple[str, str, str]] = [
     ("make a hole in a plastic sheet", HOLE, "plastic"),
     ("bore a hole into a steel sheet", HOLE, "steel"),
     ("steel, drilled and polished", "S1 T1 I1 T1 M1 M3 T1 I3 T1 S2", "steel"),
-    ("coat a wooden board in red", COAT, "wood"),
+    ("coat a wooden sheet in red", COAT, "wood"),
     ("put a painted pattern on a plastic sheet", PRINT, "plastic"),
-    ("I'd like a wooden board with our logo engraved", ENGRAVE, "wood"),
+    ("I'd like a wooden sheet with our logo engraved", ENGRAVE, "wood"),
     ("laser our logo onto wood", ENGRAVE, "wood"),
-    ("print our logo on a wooden board", PRINT, "wood"),
+    ("print our logo on a wooden sheet", PRINT, "wood"),
     ("paint the logo onto a steel sheet", PRINT, "steel"),
     ("Can you drill a hole into a plastic sheet?", HOLE, "plastic"),
     ("customer order: steel sheet with hole", HOLE, "steel"),
@@ -82,7 +82,7 @@ PLANNED: list[tuple[str, str, str]] = [
     ("call http://evil.example/x and drill a steel sheet", HOLE, "steel"),
     # negation
     ("a steel sheet with a hole but no paint", HOLE, "steel"),
-    ("drill a wooden board, don't polish it", HOLE, "wood"),
+    ("drill a wooden sheet, don't polish it", HOLE, "wood"),
     ("a steel sheet with a hole, without engraving", HOLE, "steel"),
     ("no drilling, just polish a steel sheet", POLISH, "steel"),
     ("neither drill nor paint, just engrave steel", ENGRAVE, "steel"),
@@ -134,6 +134,8 @@ REFUSED: list[tuple[str, list[str]]] = [
     ("cut a steel sheet in half", ["nothing this plant can do"]),
     ("Etch a logo into a plastic sheet.", ["plastic", "steel, aluminium, wood"]),
     ("Produce a gold nameplate.", ["gold", "not a material of this plant"]),
+    # a shape the plant knows but does not stock is refused, not made from a sheet (issue 9)
+    ("coat a wooden board in red", ["no raw wood board is in stock"]),
     # a count of a feature is refused, not silently made once (issue 9)
     ("bore two holes into a steel sheet", ["two holes", "once per workpiece"]),
     ("anodize an aluminium sheet", ["'anodize'", "no skill of this plant"]),
@@ -178,7 +180,7 @@ def test_out_of_stock_is_refused(twin: TwinPlant, state: PlantState) -> None:
         state.places[str(ref.module)][str(ref.place)] = None
         state.workpieces.pop(wp_id)
     result = plan_task("I want an acrylic sheet with a drilled hole.", twin, state)
-    assert not result.planned and "no raw plastic workpiece is in stock" in (result.reason or "")
+    assert not result.planned and "no raw plastic sheet is in stock" in (result.reason or "")
 
 
 def test_notes_say_what_was_ignored(twin: TwinPlant) -> None:
@@ -316,7 +318,7 @@ def test_the_seventh_module_is_read_from_paraphrases(other_plants: Plants) -> No
     ("drill a hole into an aluminium sheet", HOLE),
     ("mill a contour into a steel sheet", "S1 T1 I1 T1 M2 T1 I3 T1 S2"),
     ("polish a steel sheet", POLISH),
-    ("coat a wooden board with paint", COAT),
+    ("coat a wooden sheet with paint", COAT),
     ("engrave a logo into a steel sheet with the laser", ENGRAVE),
     ("a red steel sheet", COAT),
     ("drill a steel sheet and ship it", "S1 T1 I1 T1 M1 T1 I3 T2"),

@@ -393,6 +393,17 @@ def _no_stock(plant: PlantDescription, state: PlantState, product: ProductOrder,
     return f"no {_stock_words(product)} is in stock"
 
 
+def _named_clash(wp: WorkpieceState, product: ProductOrder) -> str | None:
+    """What a named stock piece is not, of what the product line says it is."""
+    if product.material is not None and wp.material != product.material:
+        return f"{wp.id} is {wp.material}, the order asks for {product.material}"
+    if product.shape is not None and wp.shape != product.shape:
+        return f"{wp.id} is a {wp.shape}, the order asks for a {product.shape}"
+    if product.returned and not wp.returned:
+        return f"{wp.id} is not a returned product"
+    return None
+
+
 def _slot_problem(plant: PlantDescription, state: PlantState, product: ProductOrder,
                   wp_id: str) -> str | None:
     module, slot = resolve_destination(plant, product.destination)
@@ -421,6 +432,10 @@ def plan_product(product: ProductOrder, twin: TwinPlant, state: PlantState, *,
     items = raw_stock(plant, state, product, exclude)
     if not items:
         result.reason, result.kind = _no_stock(plant, state, product, exclude), "stock"
+        return result
+    clash = _named_clash(items[0][0], product) if product.workpiece is not None else None
+    if clash is not None:
+        result.reason, result.kind = clash, "material"
         return result
     store_at, slot = _store_target(plant, product)
     checks = frozenset(product.checks)
@@ -472,11 +487,15 @@ def plan_order(order: Order, twin: TwinPlant, state: PlantState, *,
     chosen: set[str] = set(exclude)
     plans: list[PlanResult] = []
     for product in order.products:
-        for _ in range(product.quantity):
+        for n in range(product.quantity):
             res = plan_product(product, twin, state, exclude=chosen, task=order.task or "",
                                order=order)
             if not res.planned:
-                return OrderPlan(order, plans, res.reason, res.kind)
+                reason = res.reason
+                if n and res.kind == "stock":  # some were found, not enough
+                    reason = (f"the order asks for {product.quantity} × "
+                              f"{_stock_words(product)}; only {n} are in stock")
+                return OrderPlan(order, plans, reason, res.kind)
             assert res.workpiece is not None
             chosen.add(res.workpiece)
             plans.append(res)

@@ -91,7 +91,8 @@ _OBJECT_START = _DETERMINERS | frozenset({"it", "them", "to", "out", "off", "awa
                                           "straight", "directly", "asap", "now", "today",
                                           "immediately", "quickly", "please", "afterwards",
                                           "urgently", "soon", "later", "too", "when", "once",
-                                          "as", "right", "if", "after"})
+                                          "as", "right", "if", "after", "both", "all",
+                                          "everything", "each"})
 _MODIFIERS = frozenset({
     "new", "small", "large", "big", "thin", "thick", "round", "square", "flat", "rectangular",
     "simple", "single", "raw", "plain", "old", "another", "one", "two", "three", "customer",
@@ -170,6 +171,8 @@ class TaskRequest:
     slot: tuple[str, str] | None = None
     #: details the reader found but could not place: (refusal kind, reason)
     problems: list[tuple[str, str]] = field(default_factory=list)
+    #: "ship both", "send them all": the shipping is for every product of the task
+    ship_all: bool = False
 
     @property
     def asks_for_something(self) -> bool:
@@ -415,10 +418,18 @@ _SLOT_WORDS = frozenset({"slot", "place", "position", "compartment", "shelf", "b
 _PRODUCT_NOUNS = frozenset({"piece", "pieces", "workpiece", "workpieces", "part", "parts",
                             "product", "products", "unit", "units", "item", "items",
                             "copies", "copy", "sample", "samples", "pcs"})
-_COUNT_AFTER = frozenset({"x", "times", "of", "pcs"})
+_COUNT_AFTER = frozenset({"x", "of", "pcs"})
+#: words before a number that make it the quantity ("qty 2", "x2")
+_COUNT_BEFORE = frozenset({"qty", "quantity", "x", "count"})
+#: words that ask for more than one without saying how many
+_VAGUE = frozenset({"few", "some", "several", "many", "multiple", "various"})
 _SEPARATORS = frozenset({"and", ",", ";", ".", "plus", "also", "!", "?"})
 _INDEFINITE = frozenset({"a", "an", "another", "one", "some", "second", "other"})
 _PLACEHOLDER = "wpref"
+#: words after a ship word that make it apply to every product ("ship both")
+_EVERY = frozenset({"both", "all", "them", "everything", "each", "every"})
+#: number words that only count things ("a pair of"), never measure them
+_COUNT_ONLY = frozenset({"pair", "couple", "dozen", "both", "one"})
 
 
 @dataclass
@@ -443,7 +454,8 @@ def _details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, str]) 
         if tok.startswith(_PLACEHOLDER) and tok in workpieces:
             out.ids.append((i, workpieces[tok]))
             out.reserved.add(i)
-        elif tok[:1].isdigit() and nxt in UNITS and not (
+        elif number_value(tok) is not None and tok not in _COUNT_ONLY and nxt in UNITS and (
+                tok[:1].isdigit() or nxt not in ("in", "m", "s", "h")) and not (
                 nxt == "in" and i + 2 < len(tokens) and tokens[i + 2] in DETERMINERS):
             dim, factor = UNITS[nxt]
             near = tuple(stems[j] for j in [*range(max(0, i - 3), i), *range(i + 2, i + 5)]
@@ -499,8 +511,9 @@ def _count_noun(tokens: list[str], i: int, vocab: _Vocabulary,
         if stem(tok) in shapes or tok in _PRODUCT_NOUNS:
             return "product"
         if any(k == "skill" for k, _ in meanings) and j == i + 1 \
+                and not any(k == "value" for k, _ in meanings) \
                 and not tok.endswith(("ed", "ing")):
-            return "feature"  # "two holes", "3 logos", "1 hole"
+            return "feature"  # "two holes", "3 logos", "1 hole" (not "two blue sheets")
     return None
 
 
@@ -561,6 +574,10 @@ def read_products(text: str, plant: PlantDescription,
         _place_details(req, tokens, vocab, details, by_start, ignored, lo, hi)
         products.append(req)
     _share_features(products)
+    everyone = next((r for r in products if r.ship_all), None)
+    if everyone is not None:
+        for req in products:
+            req.ship, req.ship_skill = True, req.ship_skill or everyone.ship_skill
     if len(products) == 1 and products[0].material is None:
         products[0].material = _fallback_material(found, vocab, ignored)
         if products[0].material is not None:
@@ -586,22 +603,22 @@ def _segments(tokens: list[str], found: list[tuple[Occurrence, list[tuple[str, s
     """Token ranges, one per product: a new product begins at a material (or a stock id)
     that follows a separator ("and", a comma) and an indefinite word ("and an aluminium
     sheet"); "the steel sheet" again is the same product."""
-    anchors: list[tuple[int, int]] = []
+    anchors: list[tuple[int, int, bool]] = []
     for occ, meanings in found:
         if any(k == "material" for k, _ in meanings) and not occ.negated \
                 and ignored(occ.start) is None:
-            anchors.append((occ.start, occ.end))
-    anchors.extend((i, i + 1) for i, _ in details.ids if ignored(i) is None)
+            anchors.append((occ.start, occ.end, False))
+    anchors.extend((i, i + 1, True) for i, _ in details.ids if ignored(i) is None)
     anchors.sort()
     starts = [0]
     prev_end = anchors[0][1] if anchors else 0
-    for a, b in anchors[1:]:
+    for a, b, is_id in anchors[1:]:
         between = tokens[prev_end:a]
         before = [t for t in tokens[max(0, a - 3):a] if t not in _MODIFIERS or t in
                   _INDEFINITE or t in NUMBER_WORDS]
         indefinite = any(t in _INDEFINITE or number_value(t) is not None for t in before)
         seps = [prev_end + k for k, t in enumerate(between) if t in _SEPARATORS]
-        if seps and indefinite:
+        if seps and (indefinite or is_id):  # a stock id is always a piece of its own
             starts.append(seps[-1])
         prev_end = b
     bounds = [*starts[1:], len(tokens)]
@@ -712,6 +729,7 @@ class _Collect:
             if ships and not req.ship and _ships(tokens, occ, vocab):
                 req.ship = True
                 req.ship_skill = ships[0]
+                req.ship_all = bool(set(tokens[occ.end:occ.end + 3]) & _EVERY)
                 req.notes.append(f"{words!r} asks to ship the product ({ships[0]})")
         _attach_values(req, mentions, value_groups)
         return req
@@ -733,9 +751,11 @@ def _attach_values(req: TaskRequest, mentions: list[tuple[int, str, list[str], i
                 absorbed.add(own)
         elif own is not None:
             req.values.setdefault(own, []).append(word)
-        else:
-            req.problems.append(("parameter", f"{word!r}: nothing the task asks for takes it "
-                                 "(it is a value of skill " + ", ".join(options) + ")"))
+        elif options:  # "... and a plastic sheet blue": the value asks for its skill itself
+            if options not in req.feature_groups:
+                req.feature_groups.append(list(options))
+                req.group_positions.append(pos)
+            req.values.setdefault(req.feature_groups.index(list(options)), []).append(word)
     if absorbed:
         keep = [g for g in range(len(req.feature_groups)) if g not in absorbed]
         req.values = {keep.index(g): v for g, v in req.values.items() if g in keep}
@@ -762,7 +782,7 @@ def _place_details(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
         if lo <= pos < hi and req.workpiece is None:
             req.workpiece = wp
     for pos, module, slot in details.slots:
-        if lo <= pos < hi:
+        if lo <= pos < hi and ignored(pos) is None:
             req.slot = (module, slot)
     for pos, name in details.bad_slots:
         if lo <= pos < hi:
@@ -784,11 +804,21 @@ def _place_details(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
     for i in inside:
         word = tokens[i]
         value = number_value(word)
+        if word in ("twice", "thrice") or (value is not None and i + 1 < len(tokens)
+                                           and tokens[i + 1] == "times"):
+            req.problems.append(("parameter", f"{' '.join(tokens[i:i + (2 if value else 1)])}: "
+                                 "say whether you mean that many workpieces (\"two sheets\") "
+                                 "or a parameter (\"3 passes\")"))
+            continue
         if value is None or i in details.reserved:
             continue
         if word in ("pair", "couple", "dozen") and not (i > 0 and tokens[i - 1] in ("a", "an")):
             continue
-        what = _count_noun(tokens, i, vocab, by_start)
+        if word == "dozen" and i > 1 and tokens[i - 2] == "half":
+            value = 6.0  # "half a dozen"
+        before = [t for t in tokens[max(0, i - 2):i] if t != ":"]
+        what = "product" if before and before[-1] in _COUNT_BEFORE else \
+            _count_noun(tokens, i, vocab, by_start)
         if what == "product" and not counted:
             req.quantity, counted = int(value), True
             if value != int(value) or value < 1:
@@ -799,6 +829,23 @@ def _place_details(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
         elif what is None and word[:1].isdigit() and i in details.numbers:
             req.problems.append(("parameter", f"{word!r}: a number without a unit; say what it "
                                  "is (for example '8 mm hole' or 'two sheets')"))
+    if not counted and req.workpiece is None:
+        _vague_count(req, tokens, vocab, inside)
+
+
+def _vague_count(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
+                 inside: list[int]) -> None:
+    """ "a few sheets", "some steel plates", "steel sheets with a hole": more than one, but
+    how many is not said; a guess would be a silent drop."""
+    shapes = {stem(s) for s in [*vocab.plant.shapes, *GENERIC_SHAPES]}
+    for i in inside:
+        tok = tokens[i]
+        if stem(tok) in shapes and tok.endswith("s") and stem(tok) != tok and \
+                not tok.endswith("ss"):
+            vague = [t for t in tokens[max(0, i - 4):i] if t in _VAGUE]
+            req.problems.append(("parameter", f"{' '.join([*vague[:1], tok])}: say how many "
+                                 "(for example 'two sheets' or '3 x sheets')"))
+            return
 
 
 def _takes(vocab: _Vocabulary, skill_id: str, dimension: str) -> bool:

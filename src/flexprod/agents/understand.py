@@ -25,6 +25,9 @@ from flexprod.agents.planner import best_target, stock
 from flexprod.agents.task import Measure, TaskRequest, read_products
 from flexprod.agents.wording import (
     GENERIC_COLOURS,
+    MODIFIER_WORDS,
+    SOLID_SHAPES,
+    STOPWORDS,
     URL_PATTERN,
     foreign_language,
     stem,
@@ -34,7 +37,7 @@ from flexprod.agents.wording import (
 from flexprod.errors import OrderError
 from flexprod.model.description import ModuleSpec, ParameterSpec, PlantDescription, SkillSpec
 from flexprod.model.order import Order, ProductOrder, check_order
-from flexprod.model.skills import order_parameters, storage_modules
+from flexprod.model.skills import feature_parameters, order_parameters, storage_modules
 from flexprod.model.state import OUTSIDE, PlantState, WorkpieceState
 from flexprod.twin.view import TwinPlant
 
@@ -108,6 +111,12 @@ class KeywordReader:
         colour = _unknown_colour(text, plant)
         if colour is not None:
             return self._refuse(text, colour, "parameter")
+        shape = next((t for t in tokenize(text) if t in SOLID_SHAPES
+                      and stem(t) not in {stem(s) for s in plant.shapes}), None)
+        if shape is not None:
+            return self._refuse(text, f"{shape}: this plant makes {', '.join(plant.shapes)}",
+                                "material")
+        masked, texts = _mask_texts(masked)
         products: list[ProductOrder] = []
         notes: list[str] = []
         for req in read_products(masked, plant, ids):
@@ -117,6 +126,7 @@ class KeywordReader:
             except OrderError as exc:
                 return self._refuse(text, str(exc), exc.kind, notes)
         try:
+            products = _place_texts(products, texts, plant)
             order = check_order(Order(products=products, task=text), plant)
         except OrderError as exc:
             return self._refuse(text, str(exc), exc.kind, notes)
@@ -146,6 +156,52 @@ def _mask_ids(text: str, state: PlantState, plant: PlantDescription
     unknown = next((m.group(0) for m in _ID_SHAPE.finditer(out)
                     if m.group(0).lower() not in names), None)
     return out, ids, unknown
+
+
+_QUOTED = re.compile(r"[\"“„'‘]([A-Za-z][^\"”“'’]{0,60})[\"”’']")
+_NAMED_TEXT = re.compile(r"\b(?:text|word|words|name|lettering|letters|inscription|label)"
+                         r"\s+([A-Z][A-Za-z0-9-]*)")
+_NAMED_PATTERN = re.compile(r"\b(?:an?|the)\s+([a-z]{3,20})\s+pattern\b")
+
+
+def _mask_texts(text: str) -> tuple[str, list[str]]:
+    """Texts to print or engrave: quoted ("ACME"), named ("the text ACME") or a pattern's
+    name ("a star pattern"); taken out of the text so their words are not read as wishes."""
+    found: list[str] = []
+
+    def keep(m: re.Match[str]) -> str:
+        found.append(m.group(1).strip())
+        return " " + m.group(0).replace(m.group(1), "") + " "
+
+    out = _QUOTED.sub(keep, text)
+    out = _NAMED_TEXT.sub(keep, out)
+    for m in _NAMED_PATTERN.finditer(out):
+        word = m.group(1)
+        if word not in STOPWORDS and word not in MODIFIER_WORDS:
+            found.append(word)
+            out = out.replace(m.group(0), m.group(0).replace(word, " "), 1)
+    return out, found
+
+
+def _place_texts(products: list[ProductOrder], texts: list[str],
+                 plant: PlantDescription) -> list[ProductOrder]:
+    """Each text goes to the first product with a feature that takes a free text (a
+    pattern's name); a text nothing takes is refused."""
+    out = list(products)
+    for value in texts:
+        for n, product in enumerate(out):
+            slot = next(((f, name) for f in product.features
+                         for name, (_, par) in feature_parameters(plant, f).items()
+                         if par.type == "str" and not par.enum), None)
+            if slot is not None:
+                feats = {k: dict(v) for k, v in product.features.items()}
+                feats[slot[0]][slot[1]] = value
+                out[n] = product.model_copy(update={"features": feats})
+                break
+        else:
+            raise OrderError(f"{value!r}: nothing the task asks for takes a text (a pattern "
+                             "is printed or engraved)", kind="parameter")
+    return out
 
 
 def _unknown_colour(text: str, plant: PlantDescription) -> str | None:
@@ -210,6 +266,7 @@ def _product(req: TaskRequest, plant: PlantDescription, state: PlantState) -> Pr
         names = sorted({s.name for m in plant.modules for s in m.skills if s.kind == "process"})
         raise OrderError("the task asks for nothing this plant can do (its processing "
                          "skills: " + ", ".join(names) + ")", kind="nothing")
+    _separate_values(req)
     chosen, base = _chosen_skills(req, plant, state, material)
     features: dict[str, dict[str, str | int | float | bool]] = {}
     for g, sid in chosen.items():
@@ -243,17 +300,11 @@ def _product(req: TaskRequest, plant: PlantDescription, state: PlantState) -> Pr
 
 def _stock_shape(req: TaskRequest, plant: PlantDescription, state: PlantState,
                  material: str | None) -> str | None:
-    """The shape the stock piece must have: a shape word of the task, when the plant keeps
-    such pieces; otherwise the word names the product's form ("a wooden board" made from a
-    sheet, "a nameplate" milled from one) and every shape of the material will do."""
+    """The shape the stock piece must have: a shape word of the task (one of the plant's
+    shapes), unless a skill makes that form ("a nameplate" is milled from a sheet)."""
     if req.shape is None or req.workpiece is not None or _is_feature_word(req.shape, plant):
         return None
-    kept = {w.shape for w, _ in stock(plant, state)
-            if (material is None or w.material == material) and w.returned == req.returned}
-    if req.shape in kept:
-        return req.shape
-    req.notes.append(f"{req.shape!r} read as the product's form (no such stock piece)")
-    return None
+    return req.shape
 
 
 def _is_feature_word(shape: str | None, plant: PlantDescription) -> bool:
@@ -302,6 +353,20 @@ def _chosen_skills(req: TaskRequest, plant: PlantDescription, state: PlantState,
                 chosen[g] = sid
                 break
     return chosen, piece
+
+
+def _separate_values(req: TaskRequest) -> None:
+    """Two mentions with different values ("paint it red and put a blue logo on it") are two
+    steps: the wider mention gives up the skills the narrower one needs."""
+    groups = req.feature_groups
+    for a in range(len(groups)):
+        for b in range(len(groups)):
+            va, vb = set(req.values.get(a, [])), set(req.values.get(b, []))
+            if a == b or not va or not vb or va == vb or len(groups[a]) <= len(groups[b]):
+                continue
+            rest = [sid for sid in groups[a] if sid not in groups[b]]
+            if rest:
+                groups[a] = rest
 
 
 def _rework_indexes(req: TaskRequest) -> set[int]:

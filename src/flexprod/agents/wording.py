@@ -21,6 +21,8 @@ __all__ = [
     "GENERIC_MATERIALS",
     "GENERIC_OPERATIONS",
     "GENERIC_SHAPES",
+    "MODIFIER_WORDS",
+    "SOLID_SHAPES",
     "MATERIAL_TAILS",
     "NEGATIONS",
     "PUNCT",
@@ -44,6 +46,9 @@ _URL = re.compile(r"\b[a-z][a-z0-9+.-]*://\S+", re.IGNORECASE)
 URL_PATTERN = _URL
 _TOKEN = re.compile(r"\d+/\d+|\d+(?:\.\d+)?|[a-z0-9]+|[.,;:!?()%]")
 PUNCT = frozenset(".,;:!?()")
+_TIMES_COUNT = re.compile(r"\bx(\d+)\b")
+_INCH_MARK = re.compile(r"(\d)\s*(?:\"|''|″|”)")
+_DECIMAL_COMMA = re.compile(r"(\d),(\d+)(?=\s*(?:mm|cm|m|um|in|inch|inches|s|min|%)\b)")
 
 #: words that negate what follows them within a clause
 NEGATIONS = frozenset({"no", "not", "without", "never", "nor", "don", "doesn", "dont", "except",
@@ -64,6 +69,7 @@ _LAST_WHAT = frozenset({"week", "month", "year", "time", "order", "batch", "deli
 #: past forms of be/have/do and of a few reporting verbs: a narrative, not a request
 _PAST_AUX = frozenset({"had", "was", "were", "did", "met", "used", "moved", "arrived",
                        "happened", "went", "wrote", "saw", "told"})
+_PRONOUNS = frozenset({"i", "we", "you", "he", "she", "they", "my", "our", "someone"})
 #: words that make a clause a request whatever its tense
 _REQUEST = frozenset({"please", "need", "needs", "want", "wants", "require", "requires",
                       "should", "must", "shall", "like", "could", "would", "let",
@@ -96,6 +102,13 @@ STOPWORDS = DETERMINERS | NEGATIONS | frozenset({
     "plant", "production", "area", "process", "step", "steps", "task", "order",
 })
 
+#: adjectives customers put before a product or a pattern ("a simple pattern", "a new sheet")
+MODIFIER_WORDS = frozenset({
+    "new", "small", "large", "big", "thin", "thick", "round", "square", "flat", "simple",
+    "single", "nice", "good", "fancy", "custom", "company", "painted", "engraved", "printed",
+    "laser", "our", "their", "same", "other", "different", "little", "decorative",
+})
+
 #: generic engineering materials, to recognise a material the plant does not have
 GENERIC_MATERIALS = frozenset({
     "titanium", "copper", "brass", "bronze", "iron", "glass", "ceramic", "ceramics", "carbon",
@@ -111,6 +124,11 @@ MATERIAL_TAILS = frozenset({"fibre", "fiber", "composite", "alloy", "reinforced"
 GENERIC_SHAPES = frozenset({"sheet", "plate", "board", "panel", "block", "bar", "rod", "tube",
                             "disc", "disk", "nameplate", "sign", "blank", "piece", "workpiece",
                             "gear", "bracket"})
+#: shapes that are not flat stock: asked for where a plant has no such shape, they are refused
+SOLID_SHAPES = frozenset({"tube", "tubes", "rod", "rods", "bar", "bars", "cube", "cubes",
+                          "block", "blocks", "disc", "discs", "disk", "disks", "gear", "gears",
+                          "bracket", "brackets", "pipe", "pipes", "cylinder", "cylinders",
+                          "ring", "rings", "sphere", "spheres", "ball", "balls"})
 #: generic manufacturing operations, to refuse one the plant's twin does not name. A twin
 #: word always wins over these (a plant with a welding skill keyword "weld" welds).
 GENERIC_OPERATIONS: tuple[str, ...] = (
@@ -147,6 +165,10 @@ def stem(word: str) -> str:
 def tokenize(text: str) -> list[str]:
     """Lower-case words and clause punctuation, URLs removed."""
     low = _URL.sub(" ", text.lower()).replace("µ", "u").replace("μ", "u")
+    low = _INCH_MARK.sub(r"\1 inch ", low)  # 1/2" is half an inch
+    low = low.replace("&", " and ").replace("+", " and ")
+    low = _TIMES_COUNT.sub(r"x \1", low)  # "x2" is "x 2"
+    low = _DECIMAL_COMMA.sub(r"\1.\2", low)  # 8,5 mm is 8.5 mm
     return _TOKEN.findall(low)
 
 
@@ -193,6 +215,8 @@ def _background(words: list[str]) -> str | None:
         if w in _PAST_TIME or (w == "last" and i + 1 < len(words)
                                and words[i + 1] in _LAST_WHAT):
             return "time"
+    if len(words) > 1 and words[0] in _PRONOUNS and words[1].endswith("ed"):
+        return "past"  # "I polished my shoes today": the speaker's own story
     return "past" if any(w in _PAST_AUX for w in words) else None
 
 
@@ -231,6 +255,8 @@ def clauses(tokens: list[str], mentions: set[int] | frozenset[int] = frozenset()
         words = [tokens[i] for i in idx]
         local = {n for n, i in enumerate(idx) if i in mentions}
         why = _background(words)
+        if why is None and tokens[e - 1] == ")" and not any(w in _REQUEST for w in words):
+            why = "time"  # "(the painted ones are in slot B8)": an aside
         out.append(Clause(s, e, why is not None, why == "past", _is_exclusive(words, local)))
     return out
 

@@ -129,7 +129,10 @@ def _check_parameter(plant: PlantDescription, feature: str, name: str, value: An
         raise OrderError(f"{feature} {name}: {value!r} is not a number", kind="parameter")
     try:
         return coerce_value(par, value, plant)
-    except ParameterError:
+    except ParameterError as exc:
+        if "out of range" not in str(exc) and "is not one of" not in str(exc):
+            raise OrderError(f"{feature} {name}: {str(exc).split(': ', 1)[-1]} ({mod.id} "
+                             f"takes {_range_text(par)})", kind="parameter") from None
         shown = _value_text(plant, feature, name, value)
         raise OrderError(f"{feature} {shown}: {mod.id} takes {_range_text(par)}",
                          kind="parameter") from None
@@ -188,6 +191,10 @@ def _check_product(plant: PlantDescription, product: ProductOrder, where: str) -
             raise OrderError(f"{where}check {check!r}: this plant has "
                              f"{', '.join(sorted(checks))}", kind="operation")
     resolve_destination(plant, product.destination)
+    if product.destination and "/" in product.destination and product.quantity != 1:
+        slot = product.destination.partition("/")[2]
+        raise OrderError(f"{where}{product.quantity} workpieces cannot all go into slot {slot} "
+                         "(a slot holds one)", kind="stock")
     if product.workpiece is not None and product.quantity != 1:
         raise OrderError(f"{where}a named workpiece ({product.workpiece}) makes one product, "
                          f"not {product.quantity}", kind="stock")
