@@ -37,7 +37,15 @@ Chosen behaviour where wording is ambiguous (tested in tests/agents/test_agents_
   a coat, P1; "a logo on plastic" is painted, since plastic cannot be engraved). A colour
   ("a red sheet") is a value of the painting functionalities' parameters, so it asks for
   paint; with "logo" it makes the logo a painted one.
-- Features are a set: "two holes" is one drilling step; one task plans one workpiece.
+- A count of a feature ("two holes") is refused: the plant makes a feature once per
+  workpiece. A count of products ("two sheets", "3 x", "x2", "qty 2", "a pair of", "half a
+  dozen") is the quantity; "three times", "twice" and a plural with no count ("a few
+  sheets") are refused, asking which is meant.
+- Several products: a new product begins at a material or a stock id after "and" or a comma
+  (with "a", "an", a number or "another" before a material); one that names no feature takes
+  its neighbour's; "ship both", "send them all" ship every product.
+- Numbers with units (mm, cm, inch and ", µm, s, min, rpm, %) and numbers a parameter's name
+  follows ("3 passes") are measures; a bare number is refused.
 - A returned product: "returned", "a customer return", "the customer sent back ...", "they
   will send it back". The imperative "send it back" ships the product (T2); "send it to the
   painting module" and "leave it in the storage" do not.
