@@ -25,7 +25,7 @@ TASKS = [
     "produce a steel nameplate and there should be a painted logo",
     "produce a polished aluminium sheet",
     "produce an aluminium sheet with a hole",
-    "engrave a logo into a wooden board",
+    "engrave a logo into a wooden sheet",
     "produce a coated wooden sheet",
     "produce a plastic sheet with a hole",
     "produce a plastic nameplate with a painted logo",

@@ -48,7 +48,7 @@ TEN_TASKS = [
     "engrave a logo into an aluminium sheet",
     "produce a coated aluminium sheet",
     "produce a wooden sheet with a hole",
-    "engrave a logo into a wooden board",
+    "engrave a logo into a wooden sheet",
     "produce a plastic sheet with a hole",
     "produce a plastic nameplate with a painted logo",
 ]
@@ -112,7 +112,7 @@ def test_a_generated_plant_with_two_robots_runs_concurrent_orders(tmp_path: Path
     desc = generate_plant(n_cnc=2, n_robots=2, n_painting=1, n_laser=1, n_inspection=2,
                           n_storage=1, stock_per_material=2)
     tasks = ["produce a steel sheet with a hole", "produce a polished aluminium sheet",
-             "engrave a logo into a wooden board", "produce a plastic sheet with a hole",
+             "engrave a logo into a wooden sheet", "produce a plastic sheet with a hole",
              "produce a coated steel sheet", "drill a hole into an aluminium sheet"]
 
     async def main() -> None:

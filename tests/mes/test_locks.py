@@ -43,7 +43,7 @@ def test_random_orders_on_the_lock_model_never_deadlock() -> None:
     """Simulate many orders walking their routes concurrently through ModuleLocks."""
     tasks = ["produce a steel sheet with a hole", "produce a polished aluminium sheet",
              "produce a steel nameplate and there should be a painted logo",
-             "engrave a logo into a wooden board", "produce a coated plastic sheet"]
+             "engrave a logo into a wooden sheet", "produce a coated plastic sheet"]
     routes = [_route(t) for t in tasks]
     rng = random.Random(7)
 

@@ -129,9 +129,7 @@ class ManagerAgent:
             return [self._refused(task, got.reason or "the task cannot be read", got.kind,
                                   start)]
         planned = plan_order(got.order, twin, state)
-        if not planned.planned or not planned.plans:
-            if model and got.order.workpieces == 1:
-                return [self._from_model(task, twin, state, PlanResult(task=task))]
+        if not planned.planned or not planned.plans:  # the order is understood: no guessing
             return [self._refused(task, planned.reason or "the order cannot be planned",
                                   planned.kind, start, got.order)]
         out = []
