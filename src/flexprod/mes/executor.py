@@ -43,6 +43,7 @@ from flexprod.errors import (
 )
 from flexprod.mes.agents import OrderAgents
 from flexprod.mes.locks import AdmissionGate, ModuleLocks, Route, route_of
+from flexprod.mes.observe import effect_problems, product_problems, touched_modules
 from flexprod.mes.plant_client import CallOutcome, PlantClient
 from flexprod.mes.store import ACTIVE_STATES, TERMINAL_STATES, OrderStore
 from flexprod.model.order import Order, ProductOrder, check_order, order_text
@@ -530,6 +531,12 @@ class Mes:
             await self.locks.release(order_id, [mover, route.leave[i]])
             if mover is not None and entered is None:  # shipped: it left the area
                 await self.locks.moved(order_id, route, len(route.visits))
+        missing = await self._product_missing(order_id)
+        if missing is not None:
+            where = await self._snapshot(order_id)
+            self._finish(order_id, "held", f"the product was not observed as ordered: "
+                         f"{missing}" + (f"; the workpiece is at {where}" if where else ""))
+            return
         await self._snapshot(order_id)
         self._finish(order_id, "done", None)
 
@@ -601,6 +608,8 @@ class Mes:
         while True:
             failure = await self._run_round(order_id, idx, round_)
             if failure is None:
+                failure = await self._effect_missing(order_id, idx, step, round_)
+            if failure is None:
                 self.store.set_step(order_id, idx, "done", rounds=round_)
                 self._emit(order_id, "mes", "step",
                            f"Step {idx + 1} ({step.skill} on {step.module}) done.")
@@ -612,6 +621,42 @@ class Mes:
             self._emit(order_id, "mes", "replan", f"Step {idx + 1}: {failure}; the operator "
                        f"agent of {step.module} re-plans from the live state.")
             await self._operator_plan(order_id, idx, step, round_)
+
+    def _call_events(self, order_id: int, idx: int | None = None,
+                     round_: int | None = None) -> list[dict[str, Any]]:
+        """The plant events the order's answered calls carried (of one step and round)."""
+        return [ev for c in self.store.calls(order_id, idx) if c["state"] == "done"
+                and (round_ is None or c["round"] == round_)
+                for ev in ((c.get("result") or {}).get("events") or []) if isinstance(ev, dict)]
+
+    async def _effect_missing(self, order_id: int, idx: int, step: SkillStep,
+                              round_: int) -> str | None:
+        """Observe the modules the step touched; the missing effect, or ``None``."""
+        wp = self.store.order(order_id)["workpiece"]
+        if wp is None:
+            return None
+        seen = await self.plant.seen(touched_modules(self.twin.description, step))
+        problems = effect_problems(self.twin.description, step, wp, seen,
+                                   self._call_events(order_id, idx, round_))
+        if not problems:
+            return None
+        text = "effect_missing: " + "; ".join(problems)
+        self._emit(order_id, "mes", "effect_missing", f"Step {idx + 1} ({step.skill} on "
+                   f"{step.module}): the calls were answered, but {'; '.join(problems)}.")
+        return text
+
+    async def _product_missing(self, order_id: int) -> str | None:
+        """Observe the product at the end against the order's product line."""
+        order = self.store.order(order_id)
+        data, wp = order.get("order"), order["workpiece"]
+        if not data or wp is None:
+            return None
+        product = ProductOrder.model_validate(data) if order["kind"] == "job" else \
+            Order.model_validate(data).products[0]
+        seen = await self.plant.live_state()
+        problems = product_problems(self.twin.description, product, wp, seen,
+                                    self._call_events(order_id))
+        return "; ".join(problems) or None
 
     async def _operator_plan(self, order_id: int, idx: int, step: SkillStep,
                              round_: int) -> None:

@@ -102,6 +102,11 @@ class PlantClient:
         bodies = await asyncio.gather(*(self.status(m) for m in modules))
         return dict(zip(modules, bodies, strict=True))
 
+    async def seen(self, modules: list[str]) -> PlantState:
+        """The state of some modules only (those a step touched, which its order holds)."""
+        bodies = await asyncio.gather(*(self.status(m) for m in modules))
+        return state_from_statuses(dict(zip(modules, bodies, strict=True)))
+
     async def live_state(self, attempts: int = 8) -> PlantState:
         """The plant state rebuilt from the status services, as one consistent snapshot.
 

@@ -1,0 +1,108 @@
+"""Closed loop (issue 10, part 1): the MES checks what really happened after every step.
+
+A call answered "ok" whose effect the plant does not show is a fault (``effect_missing``),
+never done; an order is done only when its product is observed as ordered.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import httpx
+from mes_helpers import CONTROL, run
+
+from flexprod.mes.agents import make_agents
+from flexprod.mes.executor import Mes
+from flexprod.mes.store import OrderStore
+from flexprod.model import load_description
+from flexprod.plant.service import create_control_app
+from flexprod.plant.simulator import SimulatedPlant
+from flexprod.twin.view import twin_from_description
+
+
+def _liar(app: Any, lie_about: str) -> httpx.AsyncBaseTransport:
+    """The plant's control services, except that one URL answers 200 {"ok": true} and does
+    nothing (a listener that is not the machine)."""
+    real = httpx.ASGITransport(app=app)
+
+    async def handle(request: httpx.Request) -> httpx.Response:
+        if request.url.path == lie_about:
+            return httpx.Response(200, json={"ok": True})
+        return await real.handle_async_request(request)
+
+    return httpx.MockTransport(handle)
+
+
+def test_an_ok_without_effect_is_never_done(tmp_path: Path) -> None:
+    async def go() -> None:
+        desc = load_description()
+        sim = SimulatedPlant(desc)
+        transport = _liar(create_control_app(sim), "/cnc_1/functionalities/drill")
+        async with httpx.AsyncClient(transport=transport, base_url=CONTROL) as http:
+            mes = Mes(OrderStore(tmp_path / "m.db"), twin_from_description(desc, CONTROL),
+                      make_agents("planner"), http=http)
+            await mes.start()
+            try:
+                row = await mes.submit("produce a steel sheet with a hole")
+                detail = await mes.wait(row["id"], timeout_s=60)
+            finally:
+                await mes.close()
+                mes.store.close()
+        assert detail["state"] == "held", detail["reason"]
+        assert "effect_missing" in detail["reason"] and "drilled" in detail["reason"]
+        assert "the workpiece is at cnc_1/port" in detail["reason"]
+        assert "drilled" not in sim.state.workpieces["wp-steel-1"].features
+        kinds = [e["kind"] for e in detail["events"]]
+        assert "effect_missing" in kinds and "replan" in kinds  # tried again, then held
+    run(go())
+
+
+def test_a_step_whose_effect_shows_is_done(tmp_path: Path) -> None:
+    async def go() -> None:
+        desc = load_description()
+        sim = SimulatedPlant(desc)
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(
+                app=create_control_app(sim)), base_url=CONTROL) as http:
+            mes = Mes(OrderStore(tmp_path / "m.db"), twin_from_description(desc, CONTROL),
+                      make_agents("planner"), http=http)
+            await mes.start()
+            try:
+                row = await mes.submit("drill a 9 mm hole into a steel sheet")
+                detail = await mes.wait(row["id"], timeout_s=60)
+            finally:
+                await mes.close()
+                mes.store.close()
+        assert detail["state"] == "done", detail["reason"]
+        assert not [e for e in detail["events"] if e["kind"] == "effect_missing"]
+    run(go())
+
+
+def test_a_step_done_with_other_parameters_is_not_done(tmp_path: Path) -> None:
+    """Between the MES and the CNC something drops the diameter: the plant drills its default
+    6 mm. The events the plant returns show it, so the step is not done."""
+    async def go() -> None:
+        desc = load_description()
+        sim = SimulatedPlant(desc)
+        real = httpx.ASGITransport(app=create_control_app(sim))
+
+        async def handle(request: httpx.Request) -> httpx.Response:
+            if request.url.path == "/cnc_1/functionalities/drill":
+                request = httpx.Request(request.method, request.url,
+                                        headers=request.headers, json={})
+            return await real.handle_async_request(request)
+
+        async with httpx.AsyncClient(transport=httpx.MockTransport(handle),
+                                     base_url=CONTROL) as http:
+            mes = Mes(OrderStore(tmp_path / "m.db"), twin_from_description(desc, CONTROL),
+                      make_agents("planner"), http=http)
+            await mes.start()
+            try:
+                row = await mes.submit("drill a 9 mm hole into a steel sheet")
+                detail = await mes.wait(row["id"], timeout_s=60)
+            finally:
+                await mes.close()
+                mes.store.close()
+        assert detail["state"] == "held", detail["reason"]
+        assert "diameter_mm 6" in detail["reason"] and "asked for 9" in detail["reason"]
+    run(go())
