@@ -6,6 +6,7 @@ never done; an order is done only when its product is observed as ordered.
 
 from __future__ import annotations
 
+import asyncio
 from pathlib import Path
 from typing import Any
 
@@ -105,4 +106,39 @@ def test_a_step_done_with_other_parameters_is_not_done(tmp_path: Path) -> None:
                 mes.store.close()
         assert detail["state"] == "held", detail["reason"]
         assert "diameter_mm 6" in detail["reason"] and "asked for 9" in detail["reason"]
+    run(go())
+
+
+def test_a_held_order_never_jams_the_next_one(tmp_path: Path) -> None:
+    """Issue 10's reproduction: order 1 is held with its workpiece in the CNC; after the fault
+    is removed, order 2 must not be planned as if the CNC were free (it made 8 calls and
+    stranded a second workpiece). It waits, saying why, and touches nothing."""
+    from mes_helpers import harness
+
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            await h.http.post("/faults", json={"module": "cnc_1", "functionality": "drill",
+                                               "mode": "always"})
+            first = await h.mes.wait((await h.mes.submit("produce a steel sheet with a hole")
+                                      )["id"], timeout_s=60)
+            assert first["state"] == "held" and "cnc_1/port" in first["reason"]
+            await h.http.delete("/faults")
+            calls_before = len(h.plant_calls())
+            second = await h.mes.submit("drill a hole into an aluminium sheet")
+            for _ in range(200):
+                row = h.store.order(second["id"])
+                if row["state"] == "waiting":
+                    break
+                await asyncio.sleep(0.01)
+            assert row["state"] == "waiting", row
+            assert "cnc_1 holds wp-steel-1 of held order" in row["reason"]
+            assert len(h.plant_calls()) == calls_before  # nothing was moved
+            # a later order that does not need the CNC still runs
+            third = await h.mes.wait((await h.mes.submit("coat a plastic sheet red"))["id"],
+                                     timeout_s=60)
+            assert third["state"] == "done", third["reason"]
+            await h.mes.cancel(second["id"])
+            cancelled = await h.mes.wait(second["id"], timeout_s=10)
+            assert cancelled["state"] == "cancelled"
+            assert "wp-alu-1" not in [e["workpiece"] for e in h.plant_calls()]
     run(go())

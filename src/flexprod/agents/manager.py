@@ -116,7 +116,8 @@ class ManagerAgent:
         return self.plan_order(task, twin, state)[0]
 
     def plan_order(self, task: str, twin: TwinPlant, state: PlantState,
-                   order: Order | None = None) -> list[ProcessPlan]:
+                   order: Order | None = None, *,
+                   exclude: set[str] | None = None) -> list[ProcessPlan]:
         """One verified plan per workpiece of the order (read from ``task`` unless given),
         each from its own stock piece; or one refused plan saying why."""
         start = time.perf_counter()
@@ -128,7 +129,7 @@ class ManagerAgent:
                 return [self._from_model(task, twin, state, PlanResult(task=task))]
             return [self._refused(task, got.reason or "the task cannot be read", got.kind,
                                   start)]
-        planned = plan_order(got.order, twin, state)
+        planned = plan_order(got.order, twin, state, exclude=exclude or set())
         if not planned.planned or not planned.plans:  # the order is understood: no guessing
             return [self._refused(task, planned.reason or "the order cannot be planned",
                                   planned.kind, start, got.order)]

@@ -87,9 +87,11 @@ class LayerAgents:
         return self._manager.plan(task, twin, state)
 
     def plan_order(self, task: str, twin: TwinPlant, state: PlantState,
-                   order: Order | None = None) -> list[ProcessPlan]:
-        """One verified plan per workpiece of the order (read from ``task`` unless given)."""
-        return self._manager.plan_order(task, twin, state, order)
+                   order: Order | None = None, *,
+                   exclude: set[str] | None = None) -> list[ProcessPlan]:
+        """One verified plan per workpiece of the order (read from ``task`` unless given),
+        never made from a piece in ``exclude``."""
+        return self._manager.plan_order(task, twin, state, order, exclude=exclude)
 
     def plan_skill(self, step: SkillStep, twin: TwinPlant, state: PlantState) -> OperatorPlan:
         """The verified calls of the operator agent of ``step.module``."""

@@ -266,6 +266,7 @@ class Mes:
         for job in self.store.jobs(order_id):
             if job["state"] not in TERMINAL_STATES:
                 self.store.request_cancel(job["id"])
+        await self._notify_finished()  # an order that waits sees the request at once
         self.store.add_event(order_id, "mes", "cancel", f"Cancellation of order {order_id} "
                              "requested.")
         return self.store.order(order_id)
@@ -389,9 +390,10 @@ class Mes:
         async with cond:
             await cond.wait_for(changed)
 
-    def _plan_order(self, order: dict[str, Any], view: PlantState) -> list[ProcessPlan]:
-        """The manager's plans for every workpiece of the order (agents without
-        ``plan_order`` plan one workpiece from the task)."""
+    def _plan_order(self, order: dict[str, Any], view: PlantState,
+                    exclude: set[str] | None = None) -> list[ProcessPlan]:
+        """The manager's plans for every workpiece of the order, never from a piece in
+        ``exclude`` (agents without ``plan_order`` plan one workpiece from the task)."""
         data = order.get("order")
         given = None
         if data and order["kind"] == "job":  # a job planned again after a restart
@@ -401,7 +403,23 @@ class Mes:
         plan_order = getattr(self.agents, "plan_order", None)
         if plan_order is None:
             return [self.agents.plan_task(order["task"], self.twin, view)]
+        if exclude:
+            return list(plan_order(order["task"], self.twin, view, given, exclude=exclude))
         return list(plan_order(order["task"], self.twin, view, given))
+
+    def _blocked_by_held(self, plans: list[ProcessPlan], live: PlantState,
+                         held: set[str]) -> str | None:
+        """A module the plans need whose working place holds a held order's workpiece."""
+        for plan in plans:
+            for step in plan.steps:
+                mod = self.twin.description.module(step.module)
+                holder = live.places.get(step.module, {}).get(mod.working_place) if mod else None
+                if holder in held:
+                    owner = next((o["id"] for o in self.store.orders(("held",))
+                                  if o["workpiece"] == holder), None)
+                    return (f"{step.module} holds {holder} of held order {owner}; recover or "
+                            "cancel that order")
+        return None
 
     async def _plan(self, order_id: int) -> str:
         """The manager agent plans the order: ``run``, ``wait`` (for stock other orders
@@ -419,9 +437,12 @@ class Mes:
                 self._finish(order_id, "refused", f"workpiece {requested} is not available "
                              f"({why})")
                 return "stop"
-            view = planning_view(live, claimed, requested)
+            held = self.store.claimed_workpieces(exclude_order=order_id, states=("held",))
+            # a held order's workpieces stay where they are in the view (they block their
+            # modules) and are no stock; running orders' pieces will have moved on
+            view = planning_view(live, claimed - held, requested)
             try:
-                plans = await self._agent(self._plan_order, order, view)
+                plans = await self._agent(self._plan_order, order, view, held)
             except PlanRefused as exc:
                 self._finish(order_id, "refused", exc.reason)
                 return "stop"
@@ -437,6 +458,9 @@ class Mes:
                 self._finish(order_id, "refused", first.reason or "the task cannot be done")
                 return "stop"
             self.store.set_order(order_id, _dump(first.order))
+            blocked = self._blocked_by_held(plans, live, held)
+            if blocked is not None:
+                return self._wait(order_id, blocked, what="a module")
             if len(plans) == 1:
                 self._store_plan(order_id, first, live)
             else:
@@ -447,12 +471,11 @@ class Mes:
                              order_id: int) -> bool:
         """Whether the order could be planned if running orders gave their pieces back."""
         held = self.store.claimed_workpieces(exclude_order=order_id, states=("held",))
-        view = planning_view(live, held, order["requested_workpiece"])
-        plans = await self._agent(self._plan_order, order, view)
+        plans = await self._agent(self._plan_order, order, live, held)
         return bool(plans) and plans[0].outcome == "planned"
 
-    def _wait(self, order_id: int, why: str) -> str:
-        reason = f"waiting for stock that running orders hold ({why})"
+    def _wait(self, order_id: int, why: str, what: str = "stock") -> str:
+        reason = f"waiting for {what} that other orders hold ({why})"
         if self.store.order(order_id)["state"] != "waiting":
             self.store.set_state(order_id, "waiting", reason)
             self._emit(order_id, "mes", "waiting", f"Order {order_id} waits: {reason}.")
