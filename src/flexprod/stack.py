@@ -80,7 +80,8 @@ class ServerThread:
             raise MesError(f"cannot listen on {host}:{port} for the {name}: {exc}") from exc
         self.host = host
         self.port = int(self._sock.getsockname()[1])
-        self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on"))
+        self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on",
+                                                     timeout_graceful_shutdown=3))
         self._thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self._sock]},
                                         daemon=True, name=f"flexprod-{name}")
 

@@ -80,7 +80,7 @@ def serve_app(app: Any, sock: socket.socket) -> None:
     """Run ``app`` with uvicorn on a socket from :func:`listen` until Ctrl-C or SIGTERM."""
     import uvicorn
 
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=3))
     try:
         server.run(sockets=[sock])
     finally:

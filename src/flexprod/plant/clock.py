@@ -109,9 +109,21 @@ class Clock:
         """Learn that another process's module is busy until then (a peer's status time)."""
         self._busy_until[module] = max(self._busy_until.get(module, 0.0), busy_until_s)
 
-    async def wait(self, duration_s: float) -> None:
-        """Let ``duration_s`` plant seconds pass: at once in virtual time, scaled otherwise."""
+    async def wait(self, duration_s: float, stop: asyncio.Event | None = None) -> bool:
+        """Let ``duration_s`` plant seconds pass: at once in virtual time, scaled otherwise;
+        ``True`` if ``stop`` was set first (a fault removed, the plant reset)."""
         if self.scale.speed is None or duration_s <= 0:
             await asyncio.sleep(0)
-            return
-        await asyncio.sleep(duration_s / self.scale.speed)
+            return bool(stop is not None and stop.is_set())
+        if stop is None:
+            await asyncio.sleep(duration_s / self.scale.speed)
+            return False
+        try:
+            await asyncio.wait_for(stop.wait(), duration_s / self.scale.speed)
+        except TimeoutError:
+            return False
+        return True
+
+    def release(self, module: str) -> None:
+        """The module is free now (a hanging call was ended early)."""
+        self._busy_until[module] = min(self._busy_until.get(module, 0.0), self.now())

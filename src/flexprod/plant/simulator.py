@@ -182,6 +182,7 @@ class SimulatedPlant:
         self._idempotent: dict[str, tuple[str, dict[str, Any]]] = {}
         self._in_flight: dict[str, str] = {}  # key -> fingerprint of the call now running
         self._ready_at: dict[str, float] = {}  # workpiece -> when its last call ended
+        self._released = asyncio.Event()  # set: every call a timeout fault holds ends
         self._version = 0
         self.state: PlantState = initial_state(description)
         ids = [m.id for m in description.modules]
@@ -237,6 +238,7 @@ class SimulatedPlant:
         self.clock.reset()
         self.events.clear()
         self.faults.clear()
+        self._release_hanging()
         self._idempotent.clear()
         self._ready_at.clear()
         self._version += 1
@@ -270,6 +272,8 @@ class SimulatedPlant:
             n = self.faults.clear()
         else:
             n = 1 if self.faults.remove(fault_id) is not None else 0
+        # a timeout fault that struck has left the list, but its call still hangs: end it
+        self._release_hanging()
         if n:
             self.events.append(time_s=self.clock.now(), module=None, kind="info",
                                message=f"{n} fault(s) cleared"
@@ -509,10 +513,15 @@ class SimulatedPlant:
         spent = {"timeout": fault.spec.after_s, "misread": result.duration_s}.get(
             fault.spec.mode, 0.0)
         _, end = self.clock.reserve(mod.id, spent, earliest)
-        await self.clock.wait(spent)
+        ended_early = await self.clock.wait(spent, self._released)
         reason = fault.reason
+        if ended_early:  # the fault was removed or the plant reset while the call hung
+            self.clock.release(mod.id)
+            end = self.clock.now()
+            spent = 0.0
+            reason += ", ended early: the fault was removed"
         data: dict[str, Any] = {"fault": fault.id, "mode": fault.spec.mode, "duration_s": spent}
-        if fault.spec.mode == "timeout":
+        if fault.spec.mode == "timeout" and not ended_early:
             reason += f" after {spent:g} s"
         if fault.spec.mode == "misread":
             data["reading"] = "#~?%&" + "!" * (fault.hits % 3)
@@ -527,6 +536,11 @@ class SimulatedPlant:
                          state=self._module_state(mod.id))
 
     # --- helpers -----------------------------------------------------------------------
+
+    def _release_hanging(self) -> None:
+        """End every call a timeout fault holds (they answer at once, as failed)."""
+        self._released.set()
+        self._released = asyncio.Event()
 
     def _module_state(self, module_id: str) -> dict[str, Any]:
         return {"vars": copy.deepcopy(self.state.vars[module_id]),
