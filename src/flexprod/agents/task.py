@@ -63,6 +63,14 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
+from flexprod.agents.task_details import (
+    EVERY_WORDS,
+    Measure,
+    find_details,
+    place_details,
+    product_segments,
+    share_features,
+)
 from flexprod.agents.wording import (
     DETERMINERS,
     GENERIC_MATERIALS,
@@ -70,21 +78,19 @@ from flexprod.agents.wording import (
     GENERIC_SHAPES,
     MATERIAL_TAILS,
     NEGATIONS,
-    NUMBER_WORDS,
+    PRODUCT_MODIFIERS,
     PUNCT,
     STOPWORDS,
-    UNITS,
     Clause,
     clauses,
     negated,
-    number_value,
     phrase,
     stem,
     tokenize,
     unit_of,
 )
 from flexprod.model.description import ModuleSpec, PlantDescription, SkillSpec
-from flexprod.model.skills import order_parameters, storage_modules
+from flexprod.model.skills import order_parameters
 
 __all__ = ["Measure", "Occurrence", "TaskRequest", "read_products", "read_task", "stem",
            "tokenize"]
@@ -101,13 +107,7 @@ _OBJECT_START = _DETERMINERS | frozenset({"it", "them", "to", "out", "off", "awa
                                           "urgently", "soon", "later", "too", "when", "once",
                                           "as", "right", "if", "after", "both", "all",
                                           "everything", "each"})
-_MODIFIERS = frozenset({
-    "new", "small", "large", "big", "thin", "thick", "round", "square", "flat", "rectangular",
-    "simple", "single", "raw", "plain", "old", "another", "one", "two", "three", "customer",
-    "red", "blue", "green", "yellow", "black", "white", "grey", "gray", "orange", "purple",
-    "same", "other", "second", "first", "returned", "faulty", "name", "each", "every",
-    "spare", "finished", "nice", "good", "shiny", "smooth", "sample", "test",
-})
+_MODIFIERS = PRODUCT_MODIFIERS
 #: words after which a parameter value describes the product ("in red", "should be blue")
 _VALUE_BEFORE = frozenset({"in", "be", "is", "are", "become", "becomes"})
 #: verbs whose "X back" means the product came back ("the customer sent back the nameplate");
@@ -129,18 +129,6 @@ class Occurrence:
     end: int
     phrase: tuple[str, ...]
     negated: bool
-
-
-@dataclass(frozen=True)
-class Measure:
-    """A number with a unit in the task ("8 mm"), and the words next to it."""
-
-    pos: int
-    value: float
-    unit: str
-    dimension: str
-    factor: float  # to the dimension's base unit (mm, s, 1/min, %)
-    near: tuple[str, ...]  # stems of the words around it ("diamet", "deep")
 
 
 @dataclass
@@ -418,113 +406,6 @@ def read_task(text: str, plant: PlantDescription) -> TaskRequest:
     return read_products(text, plant)[0]
 
 
-_MODULE_NOUNS = frozenset({"module", "machine", "cell", "station", "unit", "robot"})
-_INSTRUMENT = frozenset({"with", "using", "by", "on", "via", "in", "at", "into"})
-_STATEMENT_VERBS = frozenset({"is", "was", "are", "were", "seems", "seemed", "sounds",
-                              "sounded", "looks", "looked", "has", "had", "gets", "got"})
-_SLOT_WORDS = frozenset({"slot", "place", "position", "compartment", "shelf", "bin"})
-_PRODUCT_NOUNS = frozenset({"piece", "pieces", "workpiece", "workpieces", "part", "parts",
-                            "product", "products", "unit", "units", "item", "items",
-                            "copies", "copy", "sample", "samples", "pcs"})
-_COUNT_AFTER = frozenset({"x", "of", "pcs"})
-#: words before a number that make it the quantity ("qty 2", "x2")
-_COUNT_BEFORE = frozenset({"qty", "quantity", "x", "count"})
-#: words that ask for more than one without saying how many
-_VAGUE = frozenset({"few", "some", "several", "many", "multiple", "various"})
-_SEPARATORS = frozenset({"and", ",", ";", ".", "plus", "also", "!", "?"})
-_INDEFINITE = frozenset({"a", "an", "another", "one", "some", "second", "other"})
-_PLACEHOLDER = "wpref"
-#: words after a ship word that make it apply to every product ("ship both")
-_EVERY = frozenset({"both", "all", "them", "everything", "each", "every"})
-#: number words that only count things ("a pair of"), never measure them
-_COUNT_ONLY = frozenset({"pair", "couple", "dozen", "both", "one"})
-
-
-@dataclass
-class _Details:
-    """Numbers, slots, stock ids and module references found before the vocabulary."""
-
-    reserved: set[int] = field(default_factory=set)
-    measures: list[Measure] = field(default_factory=list)
-    numbers: list[int] = field(default_factory=list)  # number tokens not yet placed
-    slots: list[tuple[int, str, str]] = field(default_factory=list)  # pos, module, slot
-    bad_slots: list[tuple[int, str]] = field(default_factory=list)
-    ids: list[tuple[int, str]] = field(default_factory=list)
-
-
-def _details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, str]) -> _Details:
-    out = _Details()
-    stems = [stem(t) if t not in _PUNCT else t for t in tokens]
-    places = {p.name.lower(): (m.id, p.name) for m in storage_modules(vocab.plant)
-              for p in m.places[1:]}
-    for i, tok in enumerate(tokens):
-        nxt = tokens[i + 1] if i + 1 < len(tokens) else None
-        if tok.startswith(_PLACEHOLDER) and tok in workpieces:
-            out.ids.append((i, workpieces[tok]))
-            out.reserved.add(i)
-        elif number_value(tok) is not None and tok not in _COUNT_ONLY and nxt in UNITS and (
-                tok[:1].isdigit() or nxt not in ("in", "m", "s", "h")) and not (
-                nxt == "in" and i + 2 < len(tokens) and tokens[i + 2] in DETERMINERS):
-            dim, factor = UNITS[nxt]
-            near = tuple(stems[j] for j in [*range(max(0, i - 3), i), *range(i + 2, i + 5)]
-                         if j < len(tokens) and tokens[j] not in _PUNCT)
-            value = number_value(tok)
-            if value is None or value <= 0 and tok.startswith("0/"):
-                continue
-            out.measures.append(Measure(i, value, nxt, dim, factor, near))
-            out.reserved.update((i, i + 1))
-        elif tok[:1].isdigit() and nxt is not None and stem(nxt) in vocab.count_words:
-            # "3 passes": a number the word after it names, a parameter without a unit
-            value = number_value(tok)
-            if value is not None:
-                name = vocab.count_words[stem(nxt)]
-                out.measures.append(Measure(i, value, nxt, f"param:{name}", 1.0, ()))
-                out.reserved.update((i, i + 1))
-        elif tok in _SLOT_WORDS and nxt is not None:
-            if nxt in places:
-                out.slots.append((i, *places[nxt]))
-                out.reserved.update((i, i + 1))
-            elif re.fullmatch(r"[a-z]{0,2}\d+", nxt):
-                out.bad_slots.append((i, nxt))
-                out.reserved.update((i, i + 1))
-        elif tok in places and i > 0 and tokens[i - 1] in ("in", "into", "to", "at", "the") \
-                and i not in out.reserved:
-            out.slots.append((i, *places[tok]))
-            out.reserved.add(i)
-        elif tok[:1].isdigit() and i not in out.reserved:
-            out.numbers.append(i)
-        if stems[i] in vocab.module_stems and nxt in _MODULE_NOUNS:
-            before = [t for t in tokens[max(0, i - 3):i] if t not in DETERMINERS]
-            if not (before and before[-1] in _INSTRUMENT):
-                out.reserved.update((i, i + 1))  # "the painting module was loud": a module
-        if i > 0 and tokens[i - 1] in DETERMINERS and nxt in _STATEMENT_VERBS and (
-                i + 2 >= len(tokens) or number_value(tokens[i + 2]) is None) and any(
-                k == "skill" for k, _ in vocab.phrases.get((stems[i],), [])):
-            out.reserved.add(i)  # "the laser is broken": a statement about a module
-    return out
-
-
-def _count_noun(tokens: list[str], i: int, vocab: _Vocabulary,
-                found: dict[int, list[tuple[str, str]]]) -> str | None:
-    """What the number at ``i`` counts: ``"product"``, ``"feature"`` or ``None``."""
-    nxt = tokens[i + 1] if i + 1 < len(tokens) else None
-    if nxt in _COUNT_AFTER:
-        return "product"
-    shapes = {stem(s) for s in [*vocab.plant.shapes, *GENERIC_SHAPES]}
-    for j in range(i + 1, min(len(tokens), i + 6)):
-        tok = tokens[j]
-        if tok in _PUNCT or tok in ("and", "or", "with", "into", "in", "on", "for"):
-            return None
-        meanings = found.get(j, [])
-        if stem(tok) in shapes or tok in _PRODUCT_NOUNS:
-            return "product"
-        if any(k == "skill" for k, _ in meanings) and j == i + 1 \
-                and not any(k == "value" for k, _ in meanings) \
-                and not tok.endswith(("ed", "ing")):
-            return "feature"  # "two holes", "3 logos", "1 hole" (not "two blue sheets")
-    return None
-
-
 def read_products(text: str, plant: PlantDescription,
                   workpieces: dict[str, str] | None = None) -> list[TaskRequest]:
     """Read a task into one request per product it names (see the module doc).
@@ -535,7 +416,7 @@ def read_products(text: str, plant: PlantDescription,
     vocab = _vocabulary(plant)
     tokens = _split_re(tokenize(text), vocab)
     stems = [stem(t) if t not in _PUNCT else t for t in tokens]
-    details = _details(tokens, vocab, workpieces or {})
+    details = find_details(tokens, vocab, workpieces or {})
     reserved: set[int] = set(details.reserved)
     operations: list[tuple[int, str]] = []
     for key in sorted(vocab.operations, key=len, reverse=True):
@@ -568,7 +449,7 @@ def read_products(text: str, plant: PlantDescription,
             return "overridden by a later 'only'"
         return None
 
-    segments = _segments(tokens, found, details, ignored)
+    segments = product_segments(tokens, found, details, ignored)
     products: list[TaskRequest] = []
     for lo, hi in segments:
         ctx = _Collect(text, tokens, vocab, found, operations, parts, ignored, lo, hi)
@@ -579,9 +460,9 @@ def read_products(text: str, plant: PlantDescription,
             if described.asks_for_something and described.material is not None:
                 req = described
                 req.notes.append("read the product from a clause in the past tense")
-        _place_details(req, tokens, vocab, details, by_start, ignored, lo, hi)
+        place_details(req, tokens, vocab, details, by_start, ignored, lo, hi)
         products.append(req)
-    _share_features(products)
+    share_features(products)
     everyone = next((r for r in products if r.ship_all), None)
     if everyone is not None:
         for req in products:
@@ -604,54 +485,6 @@ def _fallback_material(found: list[tuple[Occurrence, list[tuple[str, str]]]],
         if mat is not None and not occ.negated:
             return mat
     return None
-
-
-def _segments(tokens: list[str], found: list[tuple[Occurrence, list[tuple[str, str]]]],
-              details: _Details, ignored: Any) -> list[tuple[int, int]]:
-    """Token ranges, one per product: a new product begins at a material (or a stock id)
-    that follows a separator ("and", a comma) and an indefinite word ("and an aluminium
-    sheet"); "the steel sheet" again is the same product."""
-    anchors: list[tuple[int, int, bool]] = []
-    for occ, meanings in found:
-        if any(k == "material" for k, _ in meanings) and not occ.negated \
-                and ignored(occ.start) is None:
-            anchors.append((occ.start, occ.end, False))
-    anchors.extend((i, i + 1, True) for i, _ in details.ids if ignored(i) is None)
-    anchors.sort()
-    starts = [0]
-    prev_end = anchors[0][1] if anchors else 0
-    for a, b, is_id in anchors[1:]:
-        between = tokens[prev_end:a]
-        before = [t for t in tokens[max(0, a - 3):a] if t not in _MODIFIERS or t in
-                  _INDEFINITE or t in NUMBER_WORDS]
-        indefinite = any(t in _INDEFINITE or number_value(t) is not None for t in before)
-        seps = [prev_end + k for k, t in enumerate(between) if t in _SEPARATORS]
-        if seps and (indefinite or is_id):  # a stock id is always a piece of its own
-            starts.append(seps[-1])
-        prev_end = b
-    bounds = [*starts[1:], len(tokens)]
-    return list(zip(starts, bounds, strict=True))
-
-
-def _share_features(products: list[TaskRequest]) -> None:
-    """A product that names no feature takes those of its neighbour ("drill a steel sheet
-    and an aluminium sheet", "a steel and an aluminium sheet, both with a hole")."""
-    if len(products) < 2:
-        return
-    for i, req in enumerate(products):
-        if req.feature_groups or req.check_skills or req.unknown_operations:
-            continue
-        order = [*range(i - 1, -1, -1), *range(i + 1, len(products))]
-        donor = next((products[j] for j in order if products[j].feature_groups), None)
-        if donor is not None:
-            req.feature_groups = [list(g) for g in donor.feature_groups]
-            req.group_positions = list(donor.group_positions)
-            req.values = {k: list(v) for k, v in donor.values.items()}
-            req.measures = {k: list(v) for k, v in donor.measures.items()}
-            req.rework_groups = [list(g) for g in donor.rework_groups]
-            req.ship = req.ship or donor.ship
-            req.ship_skill = req.ship_skill or donor.ship_skill
-            req.notes.append("takes the features of the product next to it")
 
 
 class _Collect:
@@ -737,7 +570,7 @@ class _Collect:
             if ships and not req.ship and _ships(tokens, occ, vocab):
                 req.ship = True
                 req.ship_skill = ships[0]
-                req.ship_all = bool(set(tokens[occ.end:occ.end + 3]) & _EVERY)
+                req.ship_all = bool(set(tokens[occ.end:occ.end + 3]) & EVERY_WORDS)
                 req.notes.append(f"{words!r} asks to ship the product ({ships[0]})")
         _attach_values(req, mentions, value_groups)
         return req
@@ -779,91 +612,6 @@ def _attach_values(req: TaskRequest, mentions: list[tuple[int, str, list[str], i
         values.setdefault(groups.index(grp), []).extend(req.values.get(g, []))
     req.feature_groups, req.group_positions = groups, positions
     req.values = {g: v for g, v in values.items() if v}
-
-
-def _place_details(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
-                   details: _Details, by_start: dict[int, list[tuple[str, str]]],
-                   ignored: Any, lo: int, hi: int) -> None:
-    """Quantities, measures, slots, stock ids and unplaced numbers of one product."""
-    inside = [i for i in range(lo, hi) if ignored(i) is None]
-    for pos, wp in details.ids:
-        if lo <= pos < hi and req.workpiece is None:
-            req.workpiece = wp
-    for pos, module, slot in details.slots:
-        if lo <= pos < hi and ignored(pos) is None:
-            req.slot = (module, slot)
-    for pos, name in details.bad_slots:
-        if lo <= pos < hi:
-            slots = ", ".join(p.name for m in storage_modules(vocab.plant) for p in m.places[1:])
-            req.problems.append(("stock", f"slot {name.upper()}: not a slot of this plant "
-                                 f"(slots: {slots})"))
-    for m in details.measures:
-        if not lo <= m.pos < hi or ignored(m.pos) is not None:
-            continue
-        cands = [g for g, grp in enumerate(req.feature_groups)
-                 if any(_takes(vocab, sid, m.dimension) for sid in grp)]
-        if cands:
-            g = min(cands, key=lambda g: (abs(req.group_positions[g] - m.pos), g))
-            req.measures.setdefault(g, []).append(m)
-        else:
-            req.problems.append(("parameter", f"{m.value:g} {m.unit}: nothing the task asks "
-                                 f"for takes a {m.dimension}"))
-    counted = False
-    for i in inside:
-        word = tokens[i]
-        value = number_value(word)
-        if word in ("twice", "thrice") or (value is not None and i + 1 < len(tokens)
-                                           and tokens[i + 1] == "times"):
-            req.problems.append(("parameter", f"{' '.join(tokens[i:i + (2 if value else 1)])}: "
-                                 "say whether you mean that many workpieces (\"two sheets\") "
-                                 "or a parameter (\"3 passes\")"))
-            continue
-        if value is None or i in details.reserved:
-            continue
-        if word in ("pair", "couple", "dozen") and not (i > 0 and tokens[i - 1] in ("a", "an")):
-            continue
-        if word == "dozen" and i > 1 and tokens[i - 2] == "half":
-            value = 6.0  # "half a dozen"
-        before = [t for t in tokens[max(0, i - 2):i] if t != ":"]
-        what = "product" if before and before[-1] in _COUNT_BEFORE else \
-            _count_noun(tokens, i, vocab, by_start)
-        if what == "product" and not counted:
-            req.quantity, counted = int(value), True
-            if value != int(value) or value < 1:
-                req.problems.append(("parameter", f"{word!r}: a quantity is a whole number"))
-        elif what == "feature" and value > 1:
-            req.problems.append(("parameter", f"{word} {tokens[i + 1]}: this plant makes each "
-                                 "feature once per workpiece; order one per workpiece"))
-        elif what is None and word[:1].isdigit() and i in details.numbers:
-            req.problems.append(("parameter", f"{word!r}: a number without a unit; say what it "
-                                 "is (for example '8 mm hole' or 'two sheets')"))
-    if not counted and req.workpiece is None:
-        _vague_count(req, tokens, vocab, inside)
-
-
-def _vague_count(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
-                 inside: list[int]) -> None:
-    """ "a few sheets", "some steel plates", "steel sheets with a hole": more than one, but
-    how many is not said; a guess would be a silent drop."""
-    shapes = {stem(s) for s in [*vocab.plant.shapes, *GENERIC_SHAPES]}
-    for i in inside:
-        tok = tokens[i]
-        if stem(tok) in shapes and tok.endswith("s") and stem(tok) != tok and \
-                not tok.endswith("ss"):
-            vague = [t for t in tokens[max(0, i - 4):i] if t in _VAGUE]
-            req.problems.append(("parameter", f"{' '.join([*vague[:1], tok])}: say how many "
-                                 "(for example 'two sheets' or '3 x sheets')"))
-            return
-
-
-def _takes(vocab: _Vocabulary, skill_id: str, dimension: str) -> bool:
-    """Whether a skill's order parameters include one measured in ``dimension`` (or, for
-    ``param:NAME``, one of that name)."""
-    mod, skill = vocab.skills[skill_id]
-    if dimension.startswith("param:"):
-        return any(p.name == dimension[6:] for p in order_parameters(mod, skill))
-    return any((u := unit_of(p.unit)) is not None and u[0] == dimension
-               for p in order_parameters(mod, skill))
 
 
 def _object_of(tokens: list[str], verb_end: int, occ: Occurrence) -> bool:

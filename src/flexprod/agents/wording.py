@@ -25,6 +25,7 @@ __all__ = [
     "SOLID_SHAPES",
     "MATERIAL_TAILS",
     "NEGATIONS",
+    "PRODUCT_MODIFIERS",
     "PUNCT",
     "STOPWORDS",
     "NUMBER_WORDS",
@@ -100,6 +101,15 @@ STOPWORDS = DETERMINERS | NEGATIONS | frozenset({
     "about", "after", "before", "between", "while", "than", "too", "again", "further", "own",
     "desired", "given", "certain", "specific", "module", "machine", "modules", "machines",
     "plant", "production", "area", "process", "step", "steps", "task", "order",
+})
+
+#: words that describe a product in front of its noun ("a new red steel sheet")
+PRODUCT_MODIFIERS = frozenset({
+    "new", "small", "large", "big", "thin", "thick", "round", "square", "flat", "rectangular",
+    "simple", "single", "raw", "plain", "old", "another", "one", "two", "three", "customer",
+    "red", "blue", "green", "yellow", "black", "white", "grey", "gray", "orange", "purple",
+    "same", "other", "second", "first", "returned", "faulty", "name", "each", "every",
+    "spare", "finished", "nice", "good", "shiny", "smooth", "sample", "test",
 })
 
 #: adjectives customers put before a product or a pattern ("a simple pattern", "a new sheet")
