@@ -49,7 +49,7 @@ from flexprod.mes.store import ACTIVE_STATES, TERMINAL_STATES, OrderStore
 from flexprod.model.order import Order, ProductOrder, check_order, order_text
 from flexprod.model.skills import applied_parameters
 from flexprod.model.state import PlantState
-from flexprod.twin.view import TwinPlant
+from flexprod.twin.view import TwinPlant, state_from_statuses
 
 __all__ = ["Mes", "MesConfig", "clock_text", "order_summary", "planning_view"]
 
@@ -554,13 +554,13 @@ class Mes:
             await self.locks.release(order_id, [mover, route.leave[i]])
             if mover is not None and entered is None:  # shipped: it left the area
                 await self.locks.moved(order_id, route, len(route.visits))
-        missing = await self._product_missing(order_id)
+        missing, seen = await self._product_missing(order_id)
         if missing is not None:
             where = await self._snapshot(order_id)
             self._finish(order_id, "held", f"the product was not observed as ordered: "
                          f"{missing}" + (f"; the workpiece is at {where}" if where else ""))
             return
-        await self._snapshot(order_id)
+        await self._snapshot(order_id, seen)
         self._finish(order_id, "done", None)
 
     async def _stop(self, order_id: int, idx: int, state: str, reason: str) -> None:
@@ -587,13 +587,14 @@ class Mes:
         product["location"] = {"module": ref.module, "place": ref.place}
         self.store.set_product(order_id, product)
 
-    async def _snapshot(self, order_id: int) -> str | None:
-        """Read the order's workpiece from the live plant; store it; return its place."""
+    async def _snapshot(self, order_id: int, seen: PlantState | None = None) -> str | None:
+        """Read the order's workpiece from the live plant (or what was just ``seen`` of it);
+        store it; return its place."""
         wp = self.store.order(order_id)["workpiece"]
         if wp is None:
             return None
         try:
-            state = await self.plant.live_state()
+            state = seen if seen is not None else await self.plant.live_state()
         except ExecutionError:
             last = self.store.location(wp)
             return None if last is None else _place_text(last["module"], last["place"])
@@ -658,7 +659,8 @@ class Mes:
         wp = self.store.order(order_id)["workpiece"]
         if wp is None:
             return None
-        seen = await self.plant.seen(touched_modules(self.twin.description, step))
+        seen = await self._observed(order_id, idx, round_,
+                                    touched_modules(self.twin.description, step))
         problems = effect_problems(self.twin.description, step, wp, seen,
                                    self._call_events(order_id, idx, round_))
         if not problems:
@@ -668,18 +670,45 @@ class Mes:
                    f"{step.module}): the calls were answered, but {'; '.join(problems)}.")
         return text
 
-    async def _product_missing(self, order_id: int) -> str | None:
-        """Observe the product at the end against the order's product line."""
+    async def _observed(self, order_id: int, idx: int, round_: int | None,
+                        modules: list[str]) -> PlantState:
+        """The state of ``modules`` after step ``idx``: the status a call's answer carries
+        (taken inside the plant at the call's end) where there is one, read otherwise."""
+        bodies: dict[str, dict[str, Any]] = {}
+        for call in self.store.calls(order_id, idx):
+            status = (call.get("result") or {}).get("status") if call["state"] == "done" \
+                else None
+            if (round_ is None or call["round"] == round_) and isinstance(status, dict) \
+                    and status.get("module") in modules:
+                bodies[str(status["module"])] = status
+        missing = [m for m in modules if m not in bodies]
+        if missing:
+            read = await self.plant.seen(missing)
+            for m in missing:
+                bodies[m] = {"vars": read.vars.get(m, {}), "places": read.places.get(m, {}),
+                             "workpieces": {w: read.workpieces[w].to_dict()
+                                            for w in read.places.get(m, {}).values()
+                                            if w in read.workpieces}}
+        return state_from_statuses(bodies)
+
+    async def _product_missing(self, order_id: int) -> tuple[str | None, PlantState | None]:
+        """Observe the product at the end against the order's product line; what differs,
+        and the state seen (the modules the last step touched)."""
         order = self.store.order(order_id)
         data, wp = order.get("order"), order["workpiece"]
         if not data or wp is None:
-            return None
+            return None, None
         product = ProductOrder.model_validate(data) if order["kind"] == "job" else \
             Order.model_validate(data).products[0]
-        seen = await self.plant.live_state()
+        steps = self.store.steps(order_id)
+        if not steps:
+            return None, None
+        last = self._step_models(steps[-1:])[0]
+        seen = await self._observed(order_id, len(steps) - 1, None,
+                                    touched_modules(self.twin.description, last))
         problems = product_problems(self.twin.description, product, wp, seen,
                                     self._call_events(order_id))
-        return "; ".join(problems) or None
+        return "; ".join(problems) or None, seen
 
     async def _operator_plan(self, order_id: int, idx: int, step: SkillStep,
                              round_: int) -> None:
