@@ -157,8 +157,8 @@ def chain(result: object) -> str:
 def test_wording_is_planned(twin: TwinPlant, state: PlantState, task: str, expected: str,
                             material: str) -> None:
     result = plan_task(task, twin, state)
-    assert result.planned, (result.reason, result.request.notes)
-    assert chain(result) == expected, result.request.notes
+    assert result.planned, result.reason
+    assert chain(result) == expected
     assert state.workpieces[str(result.workpiece)].material == material
     assert verify_process(twin, state, result.steps, product=result.product, deep=True) == []
     assert "evil" not in repr(result.steps)
@@ -230,7 +230,7 @@ def test_returned_products_are_checked_first(twin: TwinPlant, state: PlantState,
                                              features: list[str], expected: str) -> None:
     add_returned(state, material="aluminium", features=features)
     result = plan_task(task, twin, state)
-    assert result.planned, (result.reason, result.request.notes)
+    assert result.planned, result.reason
     assert chain(result) == expected and result.workpiece == "wp-returned-1"
     assert verify_process(twin, state, result.steps, product=result.product, deep=True) == []
 
@@ -331,7 +331,7 @@ def test_a_twin_without_keywords_is_read_from_names_and_descriptions(task: str,
     state = initial_state(desc)
     result = plan_task(task, twin, state)
     assert result.planned and chain(result) == expected, (task, result.reason,
-                                                          result.request.notes)
+                                                          result.reason)
 
 
 def test_rework_and_retests_run_call_by_call(desc: PlantDescription, twin: TwinPlant,

@@ -61,7 +61,6 @@ class PlanResult:
     """The planner's answer: steps, or a refusal with the reason."""
 
     task: str
-    request: TaskRequest | None = None
     steps: list[SkillStep] = field(default_factory=list)
     workpiece: str | None = None
     target_features: list[str] = field(default_factory=list)

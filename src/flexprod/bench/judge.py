@@ -29,7 +29,6 @@ the description's functionalities and skills, never from code written for one pl
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,7 +36,7 @@ from flexprod.bench.suite import Case, Expect, ProductExpect, storage_module
 from flexprod.model.description import PlantDescription
 from flexprod.model.rules import Happening
 from flexprod.model.rules import rule_violations as broken_rules
-from flexprod.model.skills import CallMeaning, applied_parameters, call_meaning
+from flexprod.model.skills import CallMeaning, applied_parameters, call_meaning, same_value
 from flexprod.model.state import OUTSIDE, PlantState, WorkpieceState
 
 __all__ = ["Observation", "Verdict", "find_product", "find_products", "judge", "log_steps",
@@ -185,19 +184,6 @@ def log_steps(plant: PlantDescription, events: list[dict[str, Any]]) -> int | No
     return count
 
 
-def _same(want: Any, got: Any) -> bool:
-    """One parameter value against another: numbers with a small tolerance, words without
-    regard to case."""
-    if isinstance(want, bool) or isinstance(got, bool):
-        return bool(want == got)
-    if isinstance(want, int | float):
-        try:
-            return math.isclose(float(want), float(got), rel_tol=1e-3, abs_tol=1e-3)
-        except (TypeError, ValueError):
-            return False
-    return str(want).strip().lower() == str(got).strip().lower()
-
-
 def params_match(want: dict[str, dict[str, Any]], applied: dict[str, dict[str, Any]]
                  ) -> list[str]:
     """What differs between the parameters asked for and those the plant applied."""
@@ -208,7 +194,7 @@ def params_match(want: dict[str, dict[str, Any]], applied: dict[str, dict[str, A
             got = None if have is None else have.get(name)
             if got is None:
                 out.append(f"{feature} {name}: expected {value}, the plant applied none")
-            elif not _same(value, got):
+            elif not same_value(value, got):
                 out.append(f"{feature} {name}: expected {value}, the plant applied {got}")
     return out
 

@@ -683,12 +683,7 @@ class Mes:
                 bodies[str(status["module"])] = status
         missing = [m for m in modules if m not in bodies]
         if missing:
-            read = await self.plant.seen(missing)
-            for m in missing:
-                bodies[m] = {"vars": read.vars.get(m, {}), "places": read.places.get(m, {}),
-                             "workpieces": {w: read.workpieces[w].to_dict()
-                                            for w in read.places.get(m, {}).values()
-                                            if w in read.workpieces}}
+            bodies |= await self.plant.statuses(missing)
         return state_from_statuses(bodies)
 
     async def _product_missing(self, order_id: int) -> tuple[str | None, PlantState | None]:

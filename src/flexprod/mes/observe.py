@@ -12,13 +12,12 @@ order's product line.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from flexprod.agents.types import SkillStep
 from flexprod.model.description import PlantDescription
 from flexprod.model.order import ProductOrder, resolve_destination
-from flexprod.model.skills import applied_parameters, step_done
+from flexprod.model.skills import applied_parameters, same_value, step_done
 from flexprod.model.state import OUTSIDE, PlantState
 
 __all__ = ["effect_problems", "product_problems", "touched_modules"]
@@ -33,14 +32,6 @@ def touched_modules(plant: PlantDescription, step: SkillStep) -> list[str]:
     return out
 
 
-def _same(want: Any, got: Any) -> bool:
-    if isinstance(want, bool) or isinstance(got, bool):
-        return bool(want == got)
-    if isinstance(want, int | float) and isinstance(got, int | float):
-        return math.isclose(float(want), float(got), rel_tol=1e-6, abs_tol=1e-9)
-    return bool(want == got)
-
-
 def _applied(plant: PlantDescription, step: SkillStep, wp_id: str,
              events: list[dict[str, Any]]) -> list[str]:
     """Order parameters of the step the plant's events do not show applied."""
@@ -53,7 +44,7 @@ def _applied(plant: PlantDescription, step: SkillStep, wp_id: str,
     for feature in skill.adds_features:
         got = applied.get(feature, {})
         for name, value in step.params.items():
-            if name in got and not _same(value, got[name]):
+            if name in got and not same_value(value, got[name]):
                 out.append(f"{feature} was made with {name} {got[name]}, the step asked for "
                            f"{value}")
             elif name not in got and any(name in (e.get("params") or {}) for e in events):
@@ -116,6 +107,6 @@ def product_problems(plant: PlantDescription, product: ProductOrder | None, wp_i
     for feature, params in product.features.items():
         for name, value in params.items():
             got = applied.get(feature, {}).get(name)
-            if events and got is not None and not _same(value, got):
+            if events and got is not None and not same_value(value, got):
                 out.append(f"{wp_id}: {feature} has {name} {got}, the order asks for {value}")
     return out

@@ -96,16 +96,11 @@ class PlantClient:
             raise ExecutionError(f"the status of {module} at {url} is not a JSON object")
         return body
 
-    async def statuses(self) -> dict[str, dict[str, Any]]:
-        """Every module's live status (read concurrently)."""
-        modules = list(self.twin.status_urls)
-        bodies = await asyncio.gather(*(self.status(m) for m in modules))
-        return dict(zip(modules, bodies, strict=True))
-
-    async def seen(self, modules: list[str]) -> PlantState:
-        """The state of some modules only (those a step touched, which its order holds)."""
-        bodies = await asyncio.gather(*(self.status(m) for m in modules))
-        return state_from_statuses(dict(zip(modules, bodies, strict=True)))
+    async def statuses(self, modules: list[str] | None = None) -> dict[str, dict[str, Any]]:
+        """The live status of every module, or of ``modules`` (read concurrently)."""
+        names = list(self.twin.status_urls) if modules is None else list(modules)
+        bodies = await asyncio.gather(*(self.status(m) for m in names))
+        return dict(zip(names, bodies, strict=True))
 
     async def live_state(self, attempts: int = 8) -> PlantState:
         """The plant state rebuilt from the status services, as one consistent snapshot.

@@ -17,6 +17,7 @@ drilling call requires ``tool == 'drill'``).
 from __future__ import annotations
 
 import ast
+import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -46,6 +47,7 @@ __all__ = [
     "material_limit_reason",
     "order_parameters",
     "rule_applies",
+    "same_value",
     "skills_adding",
     "slot_names",
     "step_done",
@@ -205,6 +207,19 @@ def feature_parameters(plant: PlantDescription, feature: str
         for par in order_parameters(mod, skill):
             out.setdefault(par.name, (mod, par))
     return out
+
+
+def same_value(want: Any, got: Any) -> bool:
+    """Whether a parameter value is the one asked for: numbers within a small tolerance (an
+    inch converted to mm), words regardless of case."""
+    if isinstance(want, bool) or isinstance(got, bool):
+        return bool(want == got)
+    if isinstance(want, int | float):
+        try:
+            return math.isclose(float(want), float(got), rel_tol=1e-3, abs_tol=1e-3)
+        except (TypeError, ValueError):
+            return False
+    return str(want).strip().lower() == str(got).strip().lower()
 
 
 # --- what a call did ----------------------------------------------------------------------------
