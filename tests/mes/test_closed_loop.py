@@ -142,3 +142,49 @@ def test_a_held_order_never_jams_the_next_one(tmp_path: Path) -> None:
             assert cancelled["state"] == "cancelled"
             assert "wp-alu-1" not in [e["workpiece"] for e in h.plant_calls()]
     run(go())
+
+
+def test_a_failed_order_says_where_its_workpiece_is_and_keeps_it(tmp_path: Path) -> None:
+    """Issue 10's reproduction: a failed order did not say where its workpiece was, and gave
+    up its claim on it, so that the next order could take it for stock."""
+    async def go() -> None:
+        desc = load_description()
+        sim = SimulatedPlant(desc)
+        real = httpx.ASGITransport(app=create_control_app(sim))
+        down = {"now": False}
+
+        async def handle(request: httpx.Request) -> httpx.Response:
+            if down["now"]:
+                raise httpx.ConnectError("the plant is unreachable", request=request)
+            response = await real.handle_async_request(request)
+            if request.url.path == "/cnc_1/functionalities/clamp":
+                down["now"] = True  # the plant goes away once the piece is in the CNC
+            return response
+
+        async with httpx.AsyncClient(transport=httpx.MockTransport(handle),
+                                     base_url=CONTROL) as http:
+            mes = Mes(OrderStore(tmp_path / "m.db"), twin_from_description(desc, CONTROL),
+                      make_agents("planner"), http=http)
+            await mes.start()
+            try:
+                first = await mes.wait((await mes.submit("drill a hole into a steel sheet")
+                                        )["id"], timeout_s=60)
+                assert first["state"] == "failed", first["reason"]
+                assert "the workpiece is at cnc_1/port" in first["reason"]
+                assert "wp-steel-1" in mes.store.claimed_workpieces()
+                down["now"] = False
+                second = await mes.submit("drill a hole into a steel sheet")
+                for _ in range(300):
+                    row = mes.store.order(second["id"])
+                    if row["state"] != "received":
+                        break
+                    await asyncio.sleep(0.01)
+                # the CNC still holds the first piece: the second order waits for it to be
+                # recovered rather than taking it or running into it
+                assert row["state"] == "waiting", row
+                assert "cnc_1 holds wp-steel-1 of failed order" in row["reason"]
+                assert row["workpiece"] is None
+            finally:
+                await mes.close()
+                mes.store.close()
+    run(go())

@@ -91,6 +91,10 @@ def planning_view(state: PlantState, claimed: set[str], requested: str | None) -
     return view
 
 
+#: orders whose workpieces stay where they are until someone recovers them
+STUCK: tuple[str, ...] = ("held", "failed")
+
+
 class _Held(Exception):
     """A step could not be carried out; the order is held with this reason."""
 
@@ -351,10 +355,10 @@ class Mes:
         except asyncio.CancelledError:
             raise
         except FlexprodError as exc:
-            self._finish(order_id, "failed", str(exc))
+            await self._fail(order_id, str(exc))
         except Exception as exc:  # a bug must not kill the MES; the order says what happened
             log.exception("order %s failed", order_id)
-            self._finish(order_id, "failed", f"internal error: {exc!r}")
+            await self._fail(order_id, f"internal error: {exc!r}")
         finally:
             if not asyncio.current_task().cancelling():  # type: ignore[union-attr]
                 await self.locks.leave(order_id)
@@ -370,6 +374,15 @@ class Mes:
         else:
             async with self.gate.shared():
                 yield
+
+    async def _fail(self, order_id: int, reason: str) -> None:
+        """The order failed: say where its workpiece is (it stays claimed, like a held
+        order's, so that no later order takes it for stock)."""
+        where = None
+        with contextlib.suppress(FlexprodError):
+            where = await self._snapshot(order_id)
+        self._finish(order_id, "failed", reason + (f"; the workpiece is at {where}"
+                                                   if where else ""))
 
     def _finish(self, order_id: int, state: str, reason: str | None) -> None:
         self.store.set_state(order_id, state, reason)  # type: ignore[arg-type]
@@ -415,10 +428,10 @@ class Mes:
                 mod = self.twin.description.module(step.module)
                 holder = live.places.get(step.module, {}).get(mod.working_place) if mod else None
                 if holder in held:
-                    owner = next((o["id"] for o in self.store.orders(("held",))
+                    owner = next((o for o in self.store.orders(STUCK)
                                   if o["workpiece"] == holder), None)
-                    return (f"{step.module} holds {holder} of held order {owner}; recover or "
-                            "cancel that order")
+                    what = f"{owner['state']} order {owner['id']}" if owner else "an order"
+                    return f"{step.module} holds {holder} of {what}; recover that workpiece"
         return None
 
     async def _plan(self, order_id: int) -> str:
@@ -437,9 +450,9 @@ class Mes:
                 self._finish(order_id, "refused", f"workpiece {requested} is not available "
                              f"({why})")
                 return "stop"
-            held = self.store.claimed_workpieces(exclude_order=order_id, states=("held",))
-            # a held order's workpieces stay where they are in the view (they block their
-            # modules) and are no stock; running orders' pieces will have moved on
+            held = self.store.claimed_workpieces(exclude_order=order_id, states=STUCK)
+            # a held (or failed) order's workpieces stay where they are in the view (they
+            # block their modules) and are no stock; running orders' pieces will move on
             view = planning_view(live, claimed - held, requested)
             try:
                 plans = await self._agent(self._plan_order, order, view, held)
@@ -470,7 +483,7 @@ class Mes:
     async def _stock_is_held(self, order: dict[str, Any], live: PlantState,
                              order_id: int) -> bool:
         """Whether the order could be planned if running orders gave their pieces back."""
-        held = self.store.claimed_workpieces(exclude_order=order_id, states=("held",))
+        held = self.store.claimed_workpieces(exclude_order=order_id, states=STUCK)
         plans = await self._agent(self._plan_order, order, live, held)
         return bool(plans) and plans[0].outcome == "planned"
 

@@ -404,8 +404,10 @@ class OrderStore:
                        (time.time(), order_id))
 
     def claimed_workpieces(self, *, exclude_order: int | None = None,
-                           states: tuple[str, ...] = (*ACTIVE_STATES, "held")) -> set[str]:
-        """Workpieces that an unfinished (or held) order works on: not free for new orders."""
+                           states: tuple[str, ...] = (*ACTIVE_STATES, "held", "failed")
+                           ) -> set[str]:
+        """Workpieces that an unfinished, held or failed order works on: not free for new
+        orders (a failed order's piece may be anywhere in the plant)."""
         marks = ", ".join("?" for _ in states)
         rows = self._query(
             f"SELECT workpiece FROM orders WHERE workpiece IS NOT NULL AND state IN ({marks}) "
