@@ -7,6 +7,8 @@ never done; an order is done only when its product is observed as ordered.
 from __future__ import annotations
 
 import asyncio
+import contextlib
+from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +22,28 @@ from flexprod.model import load_description
 from flexprod.plant.service import create_control_app
 from flexprod.plant.simulator import SimulatedPlant
 from flexprod.twin.view import twin_from_description
+
+
+@contextlib.asynccontextmanager
+async def _mes_over(transport: httpx.AsyncBaseTransport, tmp_path: Path
+                    ) -> AsyncIterator[Mes]:
+    """An MES with the real agents whose plant is reached through ``transport``."""
+    desc = load_description()
+    async with httpx.AsyncClient(transport=transport, base_url=CONTROL) as http:
+        mes = Mes(OrderStore(tmp_path / "m.db"), twin_from_description(desc, CONTROL),
+                  make_agents("planner"), http=http)
+        await mes.start()
+        try:
+            yield mes
+        finally:
+            await mes.close()
+            mes.store.close()
+
+
+async def _one_order(transport: httpx.AsyncBaseTransport, tmp_path: Path,
+                     task: str) -> dict[str, Any]:
+    async with _mes_over(transport, tmp_path) as mes:
+        return await mes.wait((await mes.submit(task))["id"], timeout_s=60)
 
 
 def _liar(app: Any, lie_about: str) -> httpx.AsyncBaseTransport:
@@ -37,19 +61,9 @@ def _liar(app: Any, lie_about: str) -> httpx.AsyncBaseTransport:
 
 def test_an_ok_without_effect_is_never_done(tmp_path: Path) -> None:
     async def go() -> None:
-        desc = load_description()
-        sim = SimulatedPlant(desc)
+        sim = SimulatedPlant(load_description())
         transport = _liar(create_control_app(sim), "/cnc_1/functionalities/drill")
-        async with httpx.AsyncClient(transport=transport, base_url=CONTROL) as http:
-            mes = Mes(OrderStore(tmp_path / "m.db"), twin_from_description(desc, CONTROL),
-                      make_agents("planner"), http=http)
-            await mes.start()
-            try:
-                row = await mes.submit("produce a steel sheet with a hole")
-                detail = await mes.wait(row["id"], timeout_s=60)
-            finally:
-                await mes.close()
-                mes.store.close()
+        detail = await _one_order(transport, tmp_path, "produce a steel sheet with a hole")
         assert detail["state"] == "held", detail["reason"]
         assert "effect_missing" in detail["reason"] and "drilled" in detail["reason"]
         assert "the workpiece is at cnc_1/port" in detail["reason"]
@@ -61,19 +75,9 @@ def test_an_ok_without_effect_is_never_done(tmp_path: Path) -> None:
 
 def test_a_step_whose_effect_shows_is_done(tmp_path: Path) -> None:
     async def go() -> None:
-        desc = load_description()
-        sim = SimulatedPlant(desc)
-        async with httpx.AsyncClient(transport=httpx.ASGITransport(
-                app=create_control_app(sim)), base_url=CONTROL) as http:
-            mes = Mes(OrderStore(tmp_path / "m.db"), twin_from_description(desc, CONTROL),
-                      make_agents("planner"), http=http)
-            await mes.start()
-            try:
-                row = await mes.submit("drill a 9 mm hole into a steel sheet")
-                detail = await mes.wait(row["id"], timeout_s=60)
-            finally:
-                await mes.close()
-                mes.store.close()
+        sim = SimulatedPlant(load_description())
+        detail = await _one_order(httpx.ASGITransport(app=create_control_app(sim)), tmp_path,
+                                  "drill a 9 mm hole into a steel sheet")
         assert detail["state"] == "done", detail["reason"]
         assert not [e for e in detail["events"] if e["kind"] == "effect_missing"]
     run(go())
@@ -93,17 +97,8 @@ def test_a_step_done_with_other_parameters_is_not_done(tmp_path: Path) -> None:
                                         headers=request.headers, json={})
             return await real.handle_async_request(request)
 
-        async with httpx.AsyncClient(transport=httpx.MockTransport(handle),
-                                     base_url=CONTROL) as http:
-            mes = Mes(OrderStore(tmp_path / "m.db"), twin_from_description(desc, CONTROL),
-                      make_agents("planner"), http=http)
-            await mes.start()
-            try:
-                row = await mes.submit("drill a 9 mm hole into a steel sheet")
-                detail = await mes.wait(row["id"], timeout_s=60)
-            finally:
-                await mes.close()
-                mes.store.close()
+        detail = await _one_order(httpx.MockTransport(handle), tmp_path,
+                                  "drill a 9 mm hole into a steel sheet")
         assert detail["state"] == "held", detail["reason"]
         assert "diameter_mm 6" in detail["reason"] and "asked for 9" in detail["reason"]
     run(go())
@@ -161,30 +156,22 @@ def test_a_failed_order_says_where_its_workpiece_is_and_keeps_it(tmp_path: Path)
                 down["now"] = True  # the plant goes away once the piece is in the CNC
             return response
 
-        async with httpx.AsyncClient(transport=httpx.MockTransport(handle),
-                                     base_url=CONTROL) as http:
-            mes = Mes(OrderStore(tmp_path / "m.db"), twin_from_description(desc, CONTROL),
-                      make_agents("planner"), http=http)
-            await mes.start()
-            try:
-                first = await mes.wait((await mes.submit("drill a hole into a steel sheet")
-                                        )["id"], timeout_s=60)
-                assert first["state"] == "failed", first["reason"]
-                assert "the workpiece is at cnc_1/port" in first["reason"]
-                assert "wp-steel-1" in mes.store.claimed_workpieces()
-                down["now"] = False
-                second = await mes.submit("drill a hole into a steel sheet")
-                for _ in range(300):
-                    row = mes.store.order(second["id"])
-                    if row["state"] != "received":
-                        break
-                    await asyncio.sleep(0.01)
-                # the CNC still holds the first piece: the second order waits for it to be
-                # recovered rather than taking it or running into it
-                assert row["state"] == "waiting", row
-                assert "cnc_1 holds wp-steel-1 of failed order" in row["reason"]
-                assert row["workpiece"] is None
-            finally:
-                await mes.close()
-                mes.store.close()
+        async with _mes_over(httpx.MockTransport(handle), tmp_path) as mes:
+            first = await mes.wait((await mes.submit("drill a hole into a steel sheet")
+                                    )["id"], timeout_s=60)
+            assert first["state"] == "failed", first["reason"]
+            assert "the workpiece is at cnc_1/port" in first["reason"]
+            assert "wp-steel-1" in mes.store.claimed_workpieces()
+            down["now"] = False
+            second = await mes.submit("drill a hole into a steel sheet")
+            for _ in range(300):
+                row = mes.store.order(second["id"])
+                if row["state"] != "received":
+                    break
+                await asyncio.sleep(0.01)
+            # the CNC still holds the first piece: the second order waits for it to be
+            # recovered rather than taking it or running into it
+            assert row["state"] == "waiting", row
+            assert "cnc_1 holds wp-steel-1 of failed order" in row["reason"]
+            assert row["workpiece"] is None
     run(go())

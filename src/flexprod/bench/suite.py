@@ -100,8 +100,9 @@ class Setup(_Strict):
 Params = dict[str, dict[str, str | int | float | bool]]
 
 
-class ProductExpect(_Strict):
-    """What one product must be like (a ``products:`` entry, or the top-level keys)."""
+class _ProductFields(_Strict):
+    """What a product must be like; the top-level keys of ``expect`` say it for every product,
+    a ``products:`` entry for one."""
 
     material: str | None = None
     features: list[str] | None = None
@@ -110,15 +111,13 @@ class ProductExpect(_Strict):
     location: str | None = None
     workpiece: str | None = Field(default=None, min_length=1)
 
-    @model_validator(mode="after")
-    def _consistent_product(self) -> ProductExpect:
+    def _check_features(self, what: str) -> None:
         if self.features is not None and self.one_of is not None:
             raise ValueError("give either 'features' or 'one_of', not both")
         if self.features is None and self.one_of is None:
-            raise ValueError("a product needs 'features' (possibly []) or 'one_of'")
+            raise ValueError(f"{what} needs 'features' (possibly []) or 'one_of'")
         if self.one_of is not None and not self.one_of:
             raise ValueError("'one_of' needs at least one feature set")
-        return self
 
     @property
     def feature_sets(self) -> list[frozenset[str]]:
@@ -128,17 +127,20 @@ class ProductExpect(_Strict):
         return [frozenset(s) for s in self.one_of or []]
 
 
+class ProductExpect(_ProductFields):
+    """What one product must be like (a ``products:`` entry)."""
+
+    @model_validator(mode="after")
+    def _consistent_product(self) -> ProductExpect:
+        self._check_features("a product")
+        return self
+
+
 _PRODUCT_KEYS = ("material", "features", "one_of", "params", "location", "workpiece")
 
 
-class Expect(_Strict):
+class Expect(_ProductFields):
     outcome: Literal["done", "refused"]
-    material: str | None = None
-    features: list[str] | None = None
-    one_of: list[list[str]] | None = None
-    params: Params | None = None
-    location: str | None = None
-    workpiece: str | None = Field(default=None, min_length=1)
     quantity: int = Field(default=1, ge=1)
     products: list[ProductExpect] | None = None
     refusal: RefusalKind | None = None
@@ -166,20 +168,10 @@ class Expect(_Strict):
             if self.quantity != 1:
                 raise ValueError("give one 'products' entry per product instead of 'quantity'")
             return self
-        if self.features is None and self.one_of is None:
-            raise ValueError("a 'done' case needs 'features' (possibly []) or 'one_of'")
-        if self.one_of is not None and not self.one_of:
-            raise ValueError("'one_of' needs at least one feature set")
+        self._check_features("a 'done' case")
         if self.workpiece is not None and self.quantity != 1:
             raise ValueError("one 'workpiece' cannot make several products ('quantity')")
         return self
-
-    @property
-    def feature_sets(self) -> list[frozenset[str]]:
-        """The acceptable final feature sets (one for ``features``, several for ``one_of``)."""
-        if self.features is not None:
-            return [frozenset(self.features)]
-        return [frozenset(s) for s in self.one_of or []]
 
     def product_expectations(self) -> list[ProductExpect]:
         """One expectation per product the order must make (none for a refusal)."""
