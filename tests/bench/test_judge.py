@@ -97,17 +97,12 @@ HOLE = parse_suite([{"id": "hole", "task": "produce a steel sheet with a hole",
                                 "features": ["drilled"], "min_steps": 9}}])[0]
 
 
-def observe(case: Case, log: Log, outcome: str = "done",
-            extra: list[dict[str, Any]] | None = None) -> Observation:
-    """The final state follows from the log: the product's features, checks and place."""
-    stock = case_stock(case, PLANT)
-    desc = PLANT.model_copy(update={"stock": stock})
-    start = initial_state(desc)
-    initial = {k: WorkpieceState.from_dict(w.to_dict()) for k, w in start.workpieces.items()}
-    state: PlantState = start.copy()
-    wp = state.workpieces.get(log.wp)
-    for ev in log.events:
-        if wp is None or ev["workpiece"] != log.wp:
+def _replay(start: PlantState, events: list[dict[str, Any]]) -> PlantState:
+    """The state a log's call events leave: what they added, where they moved each piece."""
+    state = start.copy()
+    for ev in events:
+        wp = state.workpieces.get(ev["workpiece"]) if ev["workpiece"] else None
+        if wp is None:
             continue
         wp.features += [f for f in ev["data"]["added_features"] if f not in wp.features]
         wp.checks += [c for c in ev["data"]["added_checks"] if c not in wp.checks]
@@ -116,11 +111,22 @@ def observe(case: Case, log: Log, outcome: str = "done",
             m, _, p = src.partition("/")
             state.places[m][p] = None
             if dst == "outside":
-                state.outside.append(log.wp)
+                state.outside.append(wp.id)
             else:
                 m, _, p = dst.partition("/")
-                state.places[m][p] = log.wp
+                state.places[m][p] = wp.id
     state.check_invariant()
+    return state
+
+
+def observe(case: Case, log: Log, outcome: str = "done",
+            extra: list[dict[str, Any]] | None = None) -> Observation:
+    """The final state follows from the log: the product's features, checks and place."""
+    stock = case_stock(case, PLANT)
+    desc = PLANT.model_copy(update={"stock": stock})
+    start = initial_state(desc)
+    initial = {k: WorkpieceState.from_dict(w.to_dict()) for k, w in start.workpieces.items()}
+    state = _replay(start, [ev for ev in log.events if ev["workpiece"] == log.wp])
     return Observation(outcome=outcome, final_state=state, events=log.events + (extra or []),
                        initial=initial, steps=log.steps)
 
@@ -410,24 +416,8 @@ def observe_all(case: Case, logs: list[Log], outcome: str = "done",
     stock = case_stock(case, PLANT)
     start = initial_state(PLANT.model_copy(update={"stock": stock}))
     initial = {k: WorkpieceState.from_dict(w.to_dict()) for k, w in start.workpieces.items()}
-    state: PlantState = start.copy()
     events = [ev for log in logs for ev in log.events]
-    for ev in events:
-        wp = state.workpieces.get(ev["workpiece"]) if ev["workpiece"] else None
-        if wp is None:
-            continue
-        wp.features += [f for f in ev["data"]["added_features"] if f not in wp.features]
-        wp.checks += [c for c in ev["data"]["added_checks"] if c not in wp.checks]
-        src, dst = ev["data"]["moved_from"], ev["data"]["moved_to"]
-        if dst:
-            m, _, p = src.partition("/")
-            state.places[m][p] = None
-            if dst == "outside":
-                state.outside.append(wp.id)
-            else:
-                m, _, p = dst.partition("/")
-                state.places[m][p] = wp.id
-    state.check_invariant()
+    state = _replay(start, events)
     return Observation(outcome=outcome, final_state=state, events=events, initial=initial,
                        steps=sum(log.steps for log in logs), products=products)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from flexprod.agents.wording import (
     DETERMINERS,
@@ -32,7 +32,6 @@ if TYPE_CHECKING:
 __all__ = ["EVERY_WORDS", "Details", "Measure", "count_noun", "find_details", "place_details",
            "product_segments", "share_features", "takes_dimension", "vague_count"]
 
-_PUNCT = PUNCT
 _MODIFIERS = PRODUCT_MODIFIERS
 Ignored = Callable[..., str | None]
 
@@ -85,7 +84,7 @@ class Details:
 
 def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, str]) -> Details:
     out = Details()
-    stems = [stem(t) if t not in _PUNCT else t for t in tokens]
+    stems = [stem(t) if t not in PUNCT else t for t in tokens]
     places = {p.name.lower(): (m.id, p.name) for m in storage_modules(vocab.plant)
               for p in m.places[1:]}
     for i, tok in enumerate(tokens):
@@ -98,7 +97,7 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
                 nxt == "in" and i + 2 < len(tokens) and tokens[i + 2] in DETERMINERS):
             dim, factor = UNITS[nxt]
             near = tuple(stems[j] for j in [*range(max(0, i - 3), i), *range(i + 2, i + 5)]
-                         if j < len(tokens) and tokens[j] not in _PUNCT)
+                         if j < len(tokens) and tokens[j] not in PUNCT)
             value = number_value(tok)
             if value is None or value <= 0 and tok.startswith("0/"):
                 continue
@@ -144,7 +143,7 @@ def count_noun(tokens: list[str], i: int, vocab: _Vocabulary,
     shapes = {stem(s) for s in [*vocab.plant.shapes, *GENERIC_SHAPES]}
     for j in range(i + 1, min(len(tokens), i + 6)):
         tok = tokens[j]
-        if tok in _PUNCT or tok in ("and", "or", "with", "into", "in", "on", "for"):
+        if tok in PUNCT or tok in ("and", "or", "with", "into", "in", "on", "for"):
             return None
         meanings = found.get(j, [])
         if stem(tok) in shapes or tok in _PRODUCT_NOUNS:
@@ -158,7 +157,7 @@ def count_noun(tokens: list[str], i: int, vocab: _Vocabulary,
 
 
 def product_segments(tokens: list[str], found: list[tuple[Occurrence, list[tuple[str, str]]]],
-              details: Details, ignored: Any) -> list[tuple[int, int]]:
+              details: Details, ignored: Ignored) -> list[tuple[int, int]]:
     """Token ranges, one per product: a new product begins at a material (or a stock id)
     that follows a separator ("and", a comma) and an indefinite word ("and an aluminium
     sheet"); "the steel sheet" again is the same product."""
@@ -208,7 +207,7 @@ def share_features(products: list[TaskRequest]) -> None:
 
 def place_details(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
                    details: Details, by_start: dict[int, list[tuple[str, str]]],
-                   ignored: Any, lo: int, hi: int) -> None:
+                   ignored: Ignored, lo: int, hi: int) -> None:
     """Quantities, measures, slots, stock ids and unplaced numbers of one product."""
     inside = [i for i in range(lo, hi) if ignored(i) is None]
     for pos, wp in details.ids:
