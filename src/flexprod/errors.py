@@ -129,12 +129,19 @@ class PreconditionError(PlantError):
 
 
 class FaultError(PlantError):
-    """An injected fault made the call fail; ``retryable`` says whether trying again may work."""
+    """A disturbance made the call fail; ``retryable`` says whether trying again may work,
+    ``cause`` what happened (the recovery policies of the twin are keyed by it) and
+    ``retry_after_s`` when the module will be back (wall seconds), if it knows."""
 
     def __init__(
-        self, message: str, *, retryable: bool = True, state: dict[str, Any] | None = None
+        self, message: str, *, retryable: bool = True, state: dict[str, Any] | None = None,
+        cause: str = "fault", retry_after_s: float | None = None,
+        details: dict[str, Any] | None = None,
     ):
         self.retryable = retryable
+        self.cause = cause
+        self.retry_after_s = retry_after_s
+        self.details = details or {}
         super().__init__(message, state=state)
 
 

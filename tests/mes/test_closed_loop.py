@@ -19,6 +19,7 @@ from flexprod.mes.agents import make_agents
 from flexprod.mes.executor import Mes
 from flexprod.mes.store import OrderStore
 from flexprod.model import load_description
+from flexprod.model.recovery import RecoveryPolicy
 from flexprod.plant.service import create_control_app
 from flexprod.plant.simulator import SimulatedPlant
 from flexprod.twin.view import twin_from_description
@@ -66,10 +67,13 @@ def test_an_ok_without_effect_is_never_done(tmp_path: Path) -> None:
         detail = await _one_order(transport, tmp_path, "produce a steel sheet with a hole")
         assert detail["state"] == "held", detail["reason"]
         assert "effect_missing" in detail["reason"] and "drilled" in detail["reason"]
-        assert "the workpiece is at cnc_1/port" in detail["reason"]
+        # the recovery brought the stranded piece back; the alert says where it is
+        assert "wp-steel-1 is at storage_1/A1" in detail["reason"]
+        assert sim.state.places["storage_1"]["A1"] == "wp-steel-1"
         assert "drilled" not in sim.state.workpieces["wp-steel-1"].features
         kinds = [e["kind"] for e in detail["events"]]
-        assert "effect_missing" in kinds and "replan" in kinds  # tried again, then held
+        # tried again, then returned the piece, then held with an alert
+        assert kinds.index("replan") < kinds.index("recovery") < kinds.index("alert")
     run(go())
 
 
@@ -110,8 +114,13 @@ def test_a_held_order_never_jams_the_next_one(tmp_path: Path) -> None:
     stranded a second workpiece). It waits, saying why, and touches nothing."""
     from mes_helpers import harness
 
+    # a plant whose policy holds a faulted order where it is (no recovery): the piece stays
+    desc = load_description().model_copy(update={"recovery": RecoveryPolicy.model_validate(
+        {"on": {"fault": ["hold"]}})})
+
     async def go() -> None:
-        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner"),
+                           description=desc) as h:
             await h.http.post("/faults", json={"module": "cnc_1", "functionality": "drill",
                                                "mode": "always"})
             first = await h.mes.wait((await h.mes.submit("produce a steel sheet with a hole")

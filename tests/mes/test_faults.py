@@ -56,16 +56,22 @@ def test_a_permanent_fault_is_replanned_then_the_order_is_held_with_the_place(
             order = await h.mes.submit(TASK)
             detail = await h.mes.wait(order["id"], timeout_s=30)
             assert detail["state"] == "held"
-            assert "drill" in detail["reason"] and "cnc_1/port" in detail["reason"]
+            # no other CNC: the recovery brought the piece back to storage, then held
+            assert "drill" in detail["reason"] and "brought back to storage" in detail["reason"]
+            assert "wp-steel-1 is at storage_1/A1" in detail["reason"]
             assert [s["state"] for s in detail["steps"]][4] == "failed"
-            assert all(s["state"] == "pending" for s in detail["steps"][5:])
+            assert [(s["skill"], s["state"]) for s in detail["steps"][5:]] == \
+                [("T1", "done"), ("S2", "done")]
+            # the CNC was made ready to hand the piece over with its functions that work
+            release = [c["functionality"] for c in detail["calls"] if c["step_idx"] == 5]
+            assert release[:3] == ["stop_spindle", "unclamp", "open_door"]
             # not retried as it is (not retryable), re-planned once by the operator
             drills = [c for c in detail["calls"] if c["functionality"] == "drill"]
             assert [(c["round"], c["attempt"]) for c in drills] == [(1, 1), (2, 1)]
             assert any(e["kind"] == "replan" for e in detail["events"])
             assert order_summary(detail)["workpiece"]["location"] == \
-                {"module": "cnc_1", "place": "port"}
-            assert h.store.location(detail["workpiece"])["module"] == "cnc_1"
+                {"module": "storage_1", "place": "A1"}
+            assert h.store.location(detail["workpiece"])["module"] == "storage_1"
             assert all(c["state"] in ("done", "failed", "superseded") for c in detail["calls"])
 
     run(main())

@@ -101,7 +101,7 @@ def test_http_error_codes_and_bodies(client: TestClient) -> None:
     r = client.post("/cnc_1/functionalities/select_tool", json={"tool": "drill"})
     assert r.status_code == 503
     assert r.json()["error"] | {"message": ""} == {"type": "fault", "message": "",
-                                                   "retryable": False,
+                                                   "retryable": False, "cause": "fault",
                                                    "state": r.json()["error"]["state"]}
 
 
@@ -118,7 +118,7 @@ def test_functionalities_and_status_documents(client: TestClient) -> None:
     assert one["name"] == "load"
     status = client.get("/storage_1/status").json()
     assert set(status) == {"module", "name", "kind", "busy", "time_s", "vars", "places",
-                           "workpieces"}
+                           "workpieces", "unavailable"}
     assert status["places"]["A1"] == "wp-steel-1"
     assert status["workpieces"]["wp-steel-1"]["id"] == "wp-steel-1"
     assert client.get("/").json()["modules"][0] == "storage_1"

@@ -31,13 +31,13 @@ from flexprod.model.description import (
     PlantDescription,
     SkillSpec,
 )
-from flexprod.model.semantics import apply_call
+from flexprod.model.semantics import apply_call, handover_ready
 from flexprod.model.skills import step_done
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant
 
 __all__ = ["call_description", "describe_goal", "effect_calls", "given_params", "goal_test",
-           "search_calls", "step_skill", "workpiece_of"]
+           "release_calls", "search_calls", "step_skill", "workpiece_of"]
 
 _MAX_NODES = 20000
 
@@ -245,6 +245,46 @@ def search_calls(twin: TwinPlant, state: PlantState, step: SkillStep) -> list[Fu
         calls.append(FunctionalityCall(step=i, description=call_description(plant, mod, func,
                                                                              shown),
                                        action=func.name, params=shown, url=url))
+    return calls
+
+
+def release_calls(twin: TwinPlant, state: PlantState, module_id: str,
+                  broken: frozenset[str] = frozenset()) -> list[FunctionalityCall]:
+    """The fewest calls of a module's own functionalities (none of ``broken``) after which
+    it may hand its workpiece over (its ``handover`` condition), changing nothing of the
+    workpiece: how a stranded piece is got out of a machine that stopped mid-process.
+
+    Empty if it is ready already; :class:`PlanRefused` if no sequence gets it there."""
+    plant = twin.description
+    mod = plant.module(module_id)
+    if mod is None:
+        raise PlanRefused(f"unknown module {module_id!r}")
+    if handover_ready(plant, state, module_id):
+        return []
+    wp_id = state.places.get(module_id, {}).get(mod.working_place) or ""
+    before = state.workpieces.get(wp_id)
+
+    def ready(st: PlantState) -> bool:
+        wp = st.workpieces.get(wp_id)
+        same = before is None or (wp is not None and wp.features == before.features
+                                  and wp.checks == before.checks)
+        return same and st.location(wp_id) == state.location(wp_id) and \
+            handover_ready(plant, st, module_id)
+
+    funcs = [f for c in mod.components for f in c.functionalities if f.name not in broken]
+    moves = [(f, p) for f in funcs for p in _param_sets(f, plant, [module_id])]
+    chain = _bfs(plant, state, mod, moves, ready, wp_id)
+    if chain is None:
+        raise PlanRefused(f"{module_id} cannot be made ready to hand {wp_id or 'its piece'} "
+                          f"over ({mod.handover.text if mod.handover else 'no condition'})")
+    calls = []
+    for i, (func, params) in enumerate(chain, start=1):
+        url = twin.url(mod.id, func.name)
+        if url is None:
+            raise PlanRefused(f"the twin holds no URL for {mod.id}.{func.name}")
+        calls.append(FunctionalityCall(step=i, description=call_description(plant, mod, func,
+                                                                             params),
+                                       action=func.name, params=params, url=url))
     return calls
 
 

@@ -42,8 +42,10 @@ __all__ = [
     "best_target",
     "material_limit_reason",
     "minimal_steps",
+    "plan_continuation",
     "plan_order",
     "plan_product",
+    "plan_return",
     "plan_task",
     "plan_task_order",
     "raw_stock",
@@ -119,8 +121,13 @@ class SkillSearch:
                  target: frozenset[str], target_checks: frozenset[str], ship: bool,
                  state: PlantState | None = None, rework: frozenset[str] = frozenset(),
                  params: dict[str, dict[str, Any]] | None = None,
-                 store_at: str | None = None, slot: str | None = None):
+                 store_at: str | None = None, slot: str | None = None, *,
+                 start: str | None = None, avoid: frozenset[str] = frozenset(),
+                 processed: bool = False, fresh: frozenset[str] = frozenset()):
         self.plant = plant
+        self.start = start  # the module the workpiece is at now (None: in its storage slot)
+        self.start_processed = processed
+        self.start_fresh = fresh
         self.params = params or {}
         self.store_at = store_at
         self.slot = slot
@@ -144,9 +151,12 @@ class SkillSearch:
         # skill-level states do not say which robot carries the workpiece: the first robot
         # with a transport skill does, and of modules that are alike at skill level (same
         # skills, same limits) the first one with a free working place is the destination.
-        self.transports = [(m, s) for m in plant.modules for s in m.skills
-                           if s.kind == "transport"][:1]
-        self.workplaces = _representatives(plant, state)
+        robots = [(m, s) for m in plant.modules for s in m.skills if s.kind == "transport"]
+        carrying = [(m, s) for m, s in robots if m.id == start]  # it is on this robot now
+        robots = [(m, s) for m, s in robots if m.id not in avoid]
+        self.transports = (carrying or robots)[:1]
+        self.avoid = avoid
+        self.workplaces = _representatives(plant, state, avoid)
 
     def _wp(self, node: _Node) -> WorkpieceState:
         return WorkpieceState(self.wp.id, self.wp.material, self.wp.shape,
@@ -201,13 +211,15 @@ class SkillSearch:
         here = self.plant.module(node.loc)
         assert here is not None
         wp = self._wp(node)
-        for skill in here.skills:
+        for skill in here.skills if here.id not in self.avoid else []:
             nxt = self._apply(here, skill, node, wp)
             if nxt is not None:
                 yield (SkillStep(skill=skill.id, module=here.id,
                                  params=self._step_params(here, skill)), nxt)
         if "ship" in self.end_kinds and self._goal(node):
             for robot in self.plant.modules:
+                if robot.id in self.avoid or (self._on_robot(node) and robot.id != node.loc):
+                    continue
                 for skill in robot.skills:
                     if skill.kind == "ship" and not skill_applicable(skill, wp):
                         yield (SkillStep(skill=skill.id, module=robot.id,
@@ -220,6 +232,11 @@ class SkillSearch:
                 yield (SkillStep(skill=skill.id, module=robot.id,
                                  params={"from": node.loc, "to": dest.id}),
                        replace(node, loc=dest.id))
+
+    def _on_robot(self, node: _Node) -> bool:
+        mod = self.plant.module(node.loc) if node.loc else None
+        return mod is not None and any(s.kind in MOVER_KINDS for s in mod.skills) and \
+            not any(s.kind not in MOVER_KINDS for s in mod.skills)
 
     def _apply(self, mod: ModuleSpec, skill: SkillSpec, node: _Node,
                wp: WorkpieceState) -> _Node | None:
@@ -255,8 +272,8 @@ class SkillSearch:
 
     def search(self) -> list[SkillStep] | None:
         """The shortest plan to the goal, or ``None`` if there is none."""
-        start = _Node(None, frozenset(self.wp.features), frozenset(self.wp.checks),
-                      frozenset(), False, False)
+        start = _Node(self.start, frozenset(self.wp.features), frozenset(self.wp.checks),
+                      self.start_fresh, self.start_processed, False)
         parents: dict[_Node, tuple[_Node, SkillStep] | None] = {start: None}
         queue = deque([start])
         while queue:
@@ -283,11 +300,13 @@ def _signature(mod: ModuleSpec) -> str:
     return repr(skills)
 
 
-def _representatives(plant: PlantDescription, state: PlantState | None) -> list[ModuleSpec]:
-    """One module per kind of work (the first with a free working place, else the first)."""
+def _representatives(plant: PlantDescription, state: PlantState | None,
+                     avoid: frozenset[str] = frozenset()) -> list[ModuleSpec]:
+    """One module per kind of work (the first with a free working place, else the first),
+    never one of ``avoid`` (modules that are down)."""
     groups: dict[str, list[ModuleSpec]] = {}
     for mod in plant.modules:
-        if any(s.kind not in MOVER_KINDS for s in mod.skills):
+        if mod.id not in avoid and any(s.kind not in MOVER_KINDS for s in mod.skills):
             groups.setdefault(_signature(mod), []).append(mod)
     out = []
     for mods in groups.values():
@@ -358,7 +377,7 @@ def raw_stock(plant: PlantDescription, state: PlantState, product: ProductOrder,
     """The stock a product may be made from: the named piece; else returned pieces for
     rework; else raw pieces (never processed, not returned) of the material and shape.
     Pieces in ``exclude`` (chosen for other workpieces of the order) are left out."""
-    items = [(w, m) for w, m in stock(plant, state) if w.id not in exclude]
+    items = [(w, m) for w, m in stock(plant, state) if w.id not in exclude and not w.rejected]
     if product.workpiece is not None:
         return [(w, m) for w, m in items if w.id == product.workpiece]
     if product.returned:
@@ -477,6 +496,95 @@ def plan_product(product: ProductOrder, twin: TwinPlant, state: PlantState, *,
     result.steps = steps
     result.workpiece = wp.id
     result.target_features = sorted(frozenset(wp.features) | frozenset(product.features))
+    return result
+
+
+def _progress(plant: PlantDescription, done: list[SkillStep]) -> tuple[bool, frozenset[str]]:
+    """Whether the steps done so far processed the workpiece, and the checks it passed
+    since the last processing step (what the process rules still ask for)."""
+    processed, fresh = False, frozenset[str]()
+    for step in done:
+        mod = plant.module(step.module)
+        skill = mod.skill(step.skill) if mod else None
+        if skill is None:
+            continue
+        if skill.kind == "process":
+            processed, fresh = True, frozenset()
+        elif skill.kind == "check":
+            fresh |= frozenset(skill.adds_checks)
+    return processed, fresh
+
+
+def _resting(plant: PlantDescription, state: PlantState, wp_id: str) -> str | None:
+    """Where a workpiece rests for a search: its module, or ``None`` in a storage slot."""
+    ref = state.location(wp_id)
+    if ref is None or ref.module is None:
+        return None
+    mod = plant.module(ref.module)
+    stored = mod is not None and ref.place != mod.working_place and any(
+        s.kind == "retrieve" for s in mod.skills)
+    return None if stored else ref.module
+
+
+def plan_continuation(product: ProductOrder, twin: TwinPlant, state: PlantState, wp_id: str,
+                      done: list[SkillStep], *, avoid: frozenset[str] = frozenset(),
+                      redone: frozenset[str] = frozenset()) -> PlanResult:
+    """The shortest rest of an order for a workpiece wherever it is now (a recovery): what
+    the product still lacks (a feature a check found defective included), without the
+    modules in ``avoid``; ``redone`` are rework features already made again."""
+    plant = twin.description
+    result = PlanResult(task="", product=product)
+    wp = state.workpieces.get(wp_id)
+    ref = state.location(wp_id)
+    if wp is None or ref is None or ref.module is None:
+        result.reason, result.kind = f"workpiece {wp_id} is not in the plant", "stock"
+        return result
+    home = next((m for m in plant.modules if m.id == ref.module), plant.modules[0])
+    store_at, slot = _store_target(plant, product)
+    processed, fresh = _progress(plant, done)
+    target = frozenset(wp.features) | frozenset(product.features)
+    rework = frozenset(product.rework) & frozenset(wp.features) - redone
+    steps = SkillSearch(plant, wp, home, target, frozenset(product.checks), product.ships,
+                        state, rework, params=dict(product.features), store_at=store_at,
+                        slot=slot, start=_resting(plant, state, wp_id), avoid=avoid,
+                        processed=processed, fresh=fresh).search()
+    if steps is None:
+        down = f" without {', '.join(sorted(avoid))}" if avoid else ""
+        result.reason, result.kind = (f"no plan finishes {wp_id} from "
+                                      f"{ref.module}/{ref.place}{down}"), "rules"
+        return result
+    _steps_text(plant, wp, steps)
+    result.steps, result.workpiece = steps, wp_id
+    result.target_features = sorted(target)
+    return result
+
+
+def plan_return(twin: TwinPlant, state: PlantState, wp_id: str, *,
+                avoid: frozenset[str] = frozenset()) -> PlanResult:
+    """The shortest way to bring a stranded workpiece back into a storage slot, as it is
+    (no processing, no checks): the first recovery of a piece no order can finish."""
+    plant = twin.description
+    result = PlanResult(task="")
+    wp = state.workpieces.get(wp_id)
+    ref = state.location(wp_id)
+    start = _resting(plant, state, wp_id)
+    if wp is None or ref is None or ref.module is None:
+        result.reason, result.kind = f"workpiece {wp_id} is not in the plant", "stock"
+        return result
+    if start is None:
+        result.reason, result.kind = f"{wp_id} is already in storage", "nothing"
+        return result
+    home = next(m for m in plant.modules if m.id == ref.module)
+    steps = SkillSearch(plant, wp, home, frozenset(wp.features), frozenset(), False, state,
+                        start=start, avoid=avoid).search()
+    if steps is None:
+        result.reason = (f"{wp_id} cannot be brought from {ref.module}/{ref.place} to a "
+                         "storage" + (f" without {', '.join(sorted(avoid))}" if avoid else ""))
+        result.kind = "rules"
+        return result
+    _steps_text(plant, wp, steps)
+    result.steps, result.workpiece = steps, wp_id
+    result.target_features = sorted(wp.features)
     return result
 
 

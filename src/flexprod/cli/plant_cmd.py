@@ -62,15 +62,20 @@ def serve(
     distributed: Annotated[bool, typer.Option(
         "--distributed", help="this process owns only the --module modules (one module per "
         "process); the others are reached through --peer")] = False,
+    disturbances: Annotated[Path | None, typer.Option(
+        "--disturbances", help="a seeded profile of random disturbances (YAML) for soak "
+        "runs: defects, faulty material, broken tools, offline modules, recharging")] = None,
 ) -> None:
     """Run the control services of a simulated plant with uvicorn."""
     from flexprod.plant.clock import TimeScale
     from flexprod.plant.distributed import HttpPeers, parse_peers
+    from flexprod.plant.disturbances import load_profile
     from flexprod.plant.service import create_control_app
     from flexprod.plant.simulator import SimulatedPlant
 
     try:
         desc = load_description(plant_file)
+        profile = load_profile(disturbances) if disturbances is not None else None
         scale = TimeScale.parse(time_scale)
         peers = parse_peers(peer or [])
         for m in peers:
@@ -80,9 +85,10 @@ def serve(
             raise ValueError("a distributed process needs --module (the modules it owns)")
         if peers or distributed:
             sim = SimulatedPlant(desc, time_scale=scale, owned=module,
-                                 peers=HttpPeers(peers) if peers else None)
+                                 peers=HttpPeers(peers) if peers else None,
+                                 disturbances=profile)
         else:
-            sim = SimulatedPlant(desc, time_scale=scale)
+            sim = SimulatedPlant(desc, time_scale=scale, disturbances=profile)
         app = create_control_app(sim, modules=module or None)
     except ValueError as exc:
         fail(str(exc))
@@ -92,6 +98,8 @@ def serve(
     mode = (f"distributed, peers: {', '.join(f'{k}={v}' for k, v in peers.items()) or 'none'}"
             if peers or distributed else "whole plant simulated here")
     sock = listen(host, port, "plant control services")
+    if profile is not None:
+        mode += f"; random disturbances at rate {profile.rate:g}, seed {profile.seed}"
     console.print(f"serving {desc.name} ({served}; {mode}; time scale {scale}) on "
                   f"http://{host}:{port}", highlight=False)
     serve_app(app, sock)

@@ -8,7 +8,10 @@
     GET  /orders[?state=…]            the orders
     GET  /orders/{id}                 the order with steps, calls, events, locations, summary
     GET  /orders/{id}/events?since=N  its events after event id N (for live progress)
-    POST /orders/{id}/cancel          cancel (at once if not started, else after its step)
+    POST /orders/{id}/cancel          cancel (at once if not started, else after its step;
+                                      a held order's workpiece goes back to storage first)
+    POST /orders/{id}/recover         a held order: finish it from the live state if the
+                                      plant can, else bring its workpiece back to storage
     POST /{module}/skills/{skill_id}  params in the body: the module's operator agent plans
                                       and executes that skill (the paper's skill service)
     GET  /stats                       orders per state, calls, makespan, modules held now
@@ -154,6 +157,10 @@ def create_mes_app(mes: Mes) -> FastAPI:
     @app.post("/orders/{order_id}/cancel")
     async def cancel(order_id: int) -> dict[str, Any]:
         return _brief(await mes.cancel(order_id))
+
+    @app.post("/orders/{order_id}/recover")
+    async def recover(order_id: int) -> dict[str, Any]:
+        return _brief(await mes.recover(order_id))
 
     @app.post("/{module}/skills/{skill_id}")
     async def skill_service(module: str, skill_id: str,

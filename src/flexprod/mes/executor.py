@@ -32,7 +32,7 @@ from typing import Any
 
 import httpx
 
-from flexprod.agents.operator_search import workpiece_of
+from flexprod.agents.operator_search import release_calls, workpiece_of
 from flexprod.agents.types import OperatorPlan, ProcessPlan, SkillStep
 from flexprod.errors import (
     AgentError,
@@ -45,8 +45,11 @@ from flexprod.mes.agents import OrderAgents
 from flexprod.mes.locks import AdmissionGate, ModuleLocks, Route, route_of
 from flexprod.mes.observe import effect_problems, product_problems, touched_modules
 from flexprod.mes.plant_client import CallOutcome, PlantClient
+from flexprod.mes.recovery import NO_REPLAN, Recovery, StepFailure, choose_recovery, modules_down
 from flexprod.mes.store import ACTIVE_STATES, TERMINAL_STATES, OrderStore
 from flexprod.model.order import Order, ProductOrder, check_order, order_text
+from flexprod.model.recovery import cause_of
+from flexprod.model.semantics import apply_call, handover_ready
 from flexprod.model.skills import applied_parameters
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant, state_from_statuses
@@ -96,7 +99,11 @@ STUCK: tuple[str, ...] = ("held", "failed")
 
 
 class _Held(Exception):
-    """A step could not be carried out; the order is held with this reason."""
+    """A step could not be carried out: the recovery decides what happens next."""
+
+    def __init__(self, text: str, failure: StepFailure | None = None) -> None:
+        super().__init__(text)
+        self.failure = failure or StepFailure(text)
 
 
 def _product_of(detail: dict[str, Any], plant: Any) -> dict[str, Any] | None:
@@ -175,10 +182,12 @@ class Mes:
         for order in self.store.orders(ACTIVE_STATES):
             if order["state"] == "running":
                 steps = self.store.steps(order["id"])
-                route = route_of(self._step_models(steps), self.twin.description)
-                pos = next((s["idx"] for s in steps if s["state"] != "done"), len(steps))
+                route, first = self._route_now(order["id"])
+                pos = _next_step(steps)
                 started = pos < len(steps) and steps[pos]["state"] == "running"
-                visit, held = route.held_on_resume(pos, started)
+                visit, held = route.held_on_resume(pos - first, started)
+                if first and pos == first and not started:  # a recovery's piece rests here
+                    visit, held = 0, [route.visits[0]]
                 self.locks.adopt(order["id"], route, visit, held)
                 self.store.add_event(order["id"], "mes", "resume",
                                      f"Order {order['id']} resumed at step {pos + 1} after a "
@@ -264,6 +273,8 @@ class Mes:
         """Cancel an order (and its jobs): at once if it has not started, else after its
         current step."""
         order = self.store.order(order_id)
+        if order["state"] == "held":  # its workpiece goes back to storage first
+            return await self.recover(order_id, finish=False)
         if order["state"] in TERMINAL_STATES:
             raise MesError(f"order {order_id} is already {order['state']}")
         self.store.request_cancel(order_id)
@@ -274,6 +285,48 @@ class Mes:
         self.store.add_event(order_id, "mes", "cancel", f"Cancellation of order {order_id} "
                              "requested.")
         return self.store.order(order_id)
+
+    async def recover(self, order_id: int, *, finish: bool = True) -> dict[str, Any]:
+        """Run a recovery plan for a held order, from the live state: finish the order if
+        the plant can now (``finish``), else bring its workpiece back to storage (and, for a
+        cancel, end the order ``cancelled``). Returns the order (it runs in the background)."""
+        order = self.store.order(order_id)
+        if order["state"] != "held":
+            raise MesError(f"order {order_id} is {order['state']}; only a held order can be "
+                           "recovered")
+        if order["kind"] == "task" and self.store.jobs(order_id):
+            raise MesError(f"order {order_id} has jobs; recover each held job")
+        if not finish:
+            self.store.request_cancel(order_id)
+        self.store.set_state(order_id, "running", "recovery requested")
+        self._emit(order_id, "mes", "recover", f"Recovery of order {order_id} requested"
+                   + ("." if finish else " with its cancellation."))
+        task = asyncio.create_task(self._run_recovery(order_id, finish),
+                                   name=f"recover-{order_id}")
+        self._tasks[order_id] = task
+        task.add_done_callback(lambda _: self._tasks.pop(order_id, None))
+        return self.store.order(order_id)
+
+    async def _run_recovery(self, order_id: int, finish: bool) -> None:
+        try:
+            steps = self.store.steps(order_id)
+            last = max((s["idx"] for s in steps if s["state"] != "pending"), default=-1)
+            failure = StepFailure("recovery requested", "refused")
+            action = "rework" if finish else "return_to_storage"
+            route = await self._recover(order_id, last, _Held(failure.text, failure),
+                                        actions=[action, "return_to_storage"])
+            if route is None:
+                return
+            async with self.gate.shared():
+                await self._execute(order_id, route)
+        except asyncio.CancelledError:
+            raise
+        except FlexprodError as exc:
+            await self._fail(order_id, str(exc))
+        finally:
+            if not asyncio.current_task().cancelling():  # type: ignore[union-attr]
+                await self.locks.leave(order_id)
+                await self._notify_finished()
 
     async def run_skill(self, module: str, skill: str, params: dict[str, Any]
                         ) -> dict[str, Any]:
@@ -346,8 +399,7 @@ class Mes:
             if self.store.jobs(order_id):
                 await self._follow_jobs(order_id)
                 return
-            steps = self.store.steps(order_id)
-            route = route_of(self._step_models(steps), self.twin.description)
+            route, _ = self._route_now(order_id)
             if order["kind"] == "skill" and not route.exclusive:
                 route = dataclasses.replace(route, exclusive="a lone skill service call")
             async with self._admission(route, order_id):
@@ -545,28 +597,40 @@ class Mes:
         self._finish(order_id, "done", None)
 
     async def _execute(self, order_id: int, route: Route) -> None:
-        steps = self.store.steps(order_id)
-        pos = next((s["idx"] for s in steps if s["state"] != "done"), len(steps))
         if self.store.order(order_id)["state"] != "running":
             self.store.set_state(order_id, "running")
-        for i in range(pos, len(steps)):
-            if self.store.order(order_id)["cancel_requested"]:
-                await self._stop(order_id, i, "cancelled", f"cancelled by request before "
-                                 f"step {i + 1}")
-                return
-            entered, mover = route.enter[i], route.mover[i]
-            if entered is not None:
-                await self.locks.enter(order_id, route, entered)
-            if mover is not None:
-                await self.locks.take(order_id, mover)
-            try:
-                await self._run_step(order_id, steps[i])
-            except _Held as held:
-                await self._stop(order_id, i, "held", str(held))
-                return
-            await self.locks.release(order_id, [mover, route.leave[i]])
-            if mover is not None and entered is None:  # shipped: it left the area
-                await self.locks.moved(order_id, route, len(route.visits))
+        while True:
+            steps = self.store.steps(order_id)
+            first = _segment_start(self.store.order(order_id))
+            pos = _next_step(steps)
+            if pos >= len(steps):
+                break
+            returning = bool(_segments(self.store.order(order_id))[-1:]
+                             and _segments(self.store.order(order_id))[-1].get("returns"))
+            for i in range(pos, len(steps)):
+                if self.store.order(order_id)["cancel_requested"] and not returning:
+                    await self._stop(order_id, i, "cancelled", f"cancelled by request before "
+                                     f"step {i + 1}")
+                    return
+                held = await self._step_in_route(order_id, route, i - first, steps[i])
+                if held is not None:
+                    new_route = await self._recover(order_id, i, held)
+                    if new_route is None:
+                        return
+                    route = new_route
+                    break
+        segments = _segments(self.store.order(order_id))
+        if segments and segments[-1].get("returns") and \
+                self.store.order(order_id)["cancel_requested"]:
+            where = await self._snapshot(order_id)
+            self._finish(order_id, "cancelled", f"cancelled; {segments[-1].get('workpiece')} "
+                         f"was brought back to storage ({where})")
+            return
+        if segments and segments[-1].get("returns"):  # the first failure is the cause
+            await self._alert(order_id, segments[0].get("cause", "unknown"),
+                              f"{segments[0].get('failure', 'a step failed')}; "
+                              f"{segments[-1].get('workpiece')} was brought back to storage")
+            return
         missing, seen = await self._product_missing(order_id)
         if missing is not None:
             where = await self._snapshot(order_id)
@@ -575,6 +639,142 @@ class Mes:
             return
         await self._snapshot(order_id, seen)
         self._finish(order_id, "done", None)
+
+    async def _step_in_route(self, order_id: int, route: Route, j: int, row: dict[str, Any]
+                             ) -> _Held | None:
+        """Take the modules step ``j`` of the route needs, run it, give back what it left."""
+        entered, mover = route.enter[j], route.mover[j]
+        if entered is not None:
+            await self.locks.enter(order_id, route, entered)
+        if mover is not None:
+            await self.locks.take(order_id, mover)
+        try:
+            await self._run_step(order_id, row)
+        except _Held as held:
+            return held
+        await self.locks.release(order_id, [mover, route.leave[j]])
+        if mover is not None and entered is None:  # shipped: it left the area
+            await self.locks.moved(order_id, route, len(route.visits))
+        return None
+
+    # --- recovery ---------------------------------------------------------------------------
+
+    def _route_now(self, order_id: int) -> tuple[Route, int]:
+        """The route of the segment the order runs now, and the index of its first step."""
+        order = self.store.order(order_id)
+        steps = self._step_models(self.store.steps(order_id))
+        segs = _segments(order)
+        if not segs:
+            return route_of(steps, self.twin.description), 0
+        first = int(segs[-1]["from_step"])
+        return route_of(steps[first:], self.twin.description, segs[-1].get("start")), first
+
+    def _step_workpiece(self, order_id: int, idx: int) -> str | None:
+        """The workpiece step ``idx`` is about (a recovery may change it: scrap)."""
+        order = self.store.order(order_id)
+        wp = order["workpiece"]
+        for seg in _segments(order):
+            for first, piece in [(seg["from_step"], seg.get("workpiece"))] + [
+                    (seg["from_step"] + k, p) for k, p in seg.get("parts", [])]:
+                if first <= idx and piece:
+                    wp = piece
+        return wp
+
+    async def _recover(self, order_id: int, idx: int, held: _Held,
+                       actions: list[str] | None = None) -> Route | None:
+        """Choose a recovery for the failed step ``idx`` from the live state and the twin's
+        policies (or ``actions``), store it as a new segment and return its route; else
+        hold the order."""
+        failure = held.failure
+        order = self.store.order(order_id)
+        self.store.supersede(order_id, idx)
+        if actions is None:
+            self.store.set_step(order_id, idx, "failed", reason=str(held))
+        wp = self._step_workpiece(order_id, idx)
+        try:
+            bodies = await self.plant.statuses()
+            live = state_from_statuses(bodies)
+            live.check_invariant()
+        except FlexprodError as exc:
+            await self._alert(order_id, failure.cause, f"{held}; the plant could not be read "
+                              f"for a recovery: {exc}")
+            return None
+        if wp is None or order["kind"] == "skill":
+            await self._alert(order_id, failure.cause, str(held))
+            return None
+        done = self._step_models([s for s in self.store.steps(order_id)
+                                  if s["state"] == "done"])
+        history = _segments(order)
+        assert self._planning is not None
+        async with self._planning:
+            claimed = self.store.claimed_workpieces(exclude_order=order_id)
+            found, why = choose_recovery(
+                self.twin, live, failure, product=self._product_order(order), workpiece=wp,
+                done=done, history=history, down=modules_down(bodies, failure),
+                claimed=claimed, returning=bool(history and history[-1].get("returns")),
+                actions=actions)
+            if found is None:
+                await self._alert(order_id, failure.cause, f"{held}; no recovery: {why}")
+                return None
+            route = self._store_recovery(order_id, idx, found, failure, live)
+        if found.action == "wait_retry":
+            n = sum(1 for seg in history if seg.get("action") == "wait_retry")
+            await asyncio.sleep(self.twin.description.recovery.backoff.delay(
+                n, failure.retry_after_s))
+        if not await self.locks.reroute(order_id, route, self.config.call_timeout_s):
+            await self._alert(order_id, failure.cause, f"{held}; the recovery plan could not "
+                              "be admitted (other orders block its modules)")
+            return None
+        return route
+
+    def _store_recovery(self, order_id: int, idx: int, found: Recovery, failure: StepFailure,
+                        live: PlantState) -> Route:
+        ref = live.location(found.workpiece)
+        start = ref.module if ref is not None and ref.module else None
+        mod = self.twin.description.module(start) if start else None
+        if mod is not None and ref is not None and ref.place != mod.working_place:
+            start = None  # in a storage slot: the plan retrieves it first
+        rows = [s.model_dump(mode="json") for s in found.steps]
+        self.store.add_segment(order_id, idx, rows, {
+            "action": found.action, "cause": failure.cause, "failure": failure.text,
+            "workpiece": found.workpiece, "start": start, "returns": found.returns,
+            "parts": found.parts}, found.product)
+        chain = " – ".join(f"({s.skill})" for s in found.steps)
+        self._emit(order_id, "mes", "recovery",
+                   f"Recovery of order {order_id} ({failure.cause}): {found.action}, "
+                   f"{found.note}: {chain}.",
+                   {"action": found.action, "cause": failure.cause, "steps": rows,
+                    "workpiece": found.workpiece})
+        return route_of(found.steps, self.twin.description, start)
+
+    def _product_order(self, order: dict[str, Any]) -> ProductOrder | None:
+        data = order.get("order")
+        if not data:
+            return None
+        if order["kind"] == "job":
+            return ProductOrder.model_validate(data)
+        products = Order.model_validate(data).products
+        return products[0] if len(products) == 1 else None
+
+    async def _alert(self, order_id: int, cause: str, reason: str) -> None:
+        """Hold the order and raise an alert naming the cause and where every workpiece it
+        touched is now."""
+        order = self.store.order(order_id)
+        pieces = [p for p in dict.fromkeys(
+            [order["workpiece"], *[seg.get("workpiece") for seg in _segments(order)]]) if p]
+        places: dict[str, str] = {}
+        with contextlib.suppress(FlexprodError):
+            live = await self.plant.live_state()
+            for wp in pieces:
+                ref = live.location(wp)
+                places[wp] = "an unknown place" if ref is None else (
+                    ref.place if ref.module is None else f"{ref.module}/{ref.place}")
+        await self._snapshot(order_id)
+        where = "; ".join(f"{wp} is at {place}" for wp, place in places.items())
+        self._emit(order_id, "mes", "alert", f"Order {order_id} needs attention ({cause}): "
+                   f"{reason}" + (f"; {where}" if where else "") + ".",
+                   {"cause": cause, "workpieces": places})
+        self._finish(order_id, "held", reason + (f"; {where}" if where else ""))
 
     async def _stop(self, order_id: int, idx: int, state: str, reason: str) -> None:
         """End the order at step ``idx`` as held/cancelled, noting where the workpiece is."""
@@ -651,13 +851,17 @@ class Mes:
                 self._emit(order_id, "mes", "step",
                            f"Step {idx + 1} ({step.skill} on {step.module}) done.")
                 return
-            if round_ > self.config.replans:
-                raise _Held(f"step {idx + 1} ({step.skill} on {step.module}) failed: {failure}")
+            if round_ > self.config.replans or failure.cause in NO_REPLAN:
+                raise _Held(f"step {idx + 1} ({step.skill} on {step.module}) failed: "
+                            f"{failure.text}", failure)
             self.store.supersede(order_id, idx)
             round_ += 1
-            self._emit(order_id, "mes", "replan", f"Step {idx + 1}: {failure}; the operator "
-                       f"agent of {step.module} re-plans from the live state.")
-            await self._operator_plan(order_id, idx, step, round_)
+            self._emit(order_id, "mes", "replan", f"Step {idx + 1}: {failure.text}; the "
+                       f"operator agent of {step.module} re-plans from the live state.")
+            try:
+                await self._operator_plan(order_id, idx, step, round_)
+            except _Held as held:  # the cause is still the call's failure
+                raise _Held(f"{held}; after {failure.text}", failure) from held
 
     def _call_events(self, order_id: int, idx: int | None = None,
                      round_: int | None = None) -> list[dict[str, Any]]:
@@ -667,9 +871,9 @@ class Mes:
                 for ev in ((c.get("result") or {}).get("events") or []) if isinstance(ev, dict)]
 
     async def _effect_missing(self, order_id: int, idx: int, step: SkillStep,
-                              round_: int) -> str | None:
+                              round_: int) -> StepFailure | None:
         """Observe the modules the step touched; the missing effect, or ``None``."""
-        wp = self.store.order(order_id)["workpiece"]
+        wp = self._step_workpiece(order_id, idx)
         if wp is None:
             return None
         seen = await self._observed(order_id, idx, round_,
@@ -681,18 +885,21 @@ class Mes:
         text = "effect_missing: " + "; ".join(problems)
         self._emit(order_id, "mes", "effect_missing", f"Step {idx + 1} ({step.skill} on "
                    f"{step.module}): the calls were answered, but {'; '.join(problems)}.")
-        return text
+        return StepFailure(text, "effect_missing", step.module)
 
     async def _observed(self, order_id: int, idx: int, round_: int | None,
                         modules: list[str]) -> PlantState:
-        """The state of ``modules`` after step ``idx``: the status a call's answer carries
-        (taken inside the plant at the call's end) where there is one, read otherwise."""
+        """The state of ``modules`` after step ``idx``: the status the step module's last
+        answer carries (taken inside the plant at the call's end), the others read (a call
+        on another module, a recovery's release, may be stale by then)."""
         bodies: dict[str, dict[str, Any]] = {}
-        for call in self.store.calls(order_id, idx):
+        calls = self.store.calls(order_id, idx)
+        last = calls[-1]["module"] if calls else None
+        for call in calls:
             status = (call.get("result") or {}).get("status") if call["state"] == "done" \
                 else None
             if (round_ is None or call["round"] == round_) and isinstance(status, dict) \
-                    and status.get("module") in modules:
+                    and status.get("module") in modules and call["module"] == last:
                 bodies[str(status["module"])] = status
         missing = [m for m in modules if m not in bodies]
         if missing:
@@ -723,6 +930,7 @@ class Mes:
         state = await self.plant.live_state()
         self._remember_product(order_id, state)
         try:
+            calls, state = await self._release_first(step, state)
             plan: OperatorPlan = await self._agent(self.agents.plan_skill, step, self.twin,
                                                    state)
         except AgentError as exc:
@@ -731,7 +939,6 @@ class Mes:
                 why += " (" + "; ".join(exc.violations) + ")"
             raise _Held(f"step {idx + 1} ({step.skill} on {step.module}): the operator agent "
                         f"found no plan: {why}") from exc
-        calls: list[dict[str, Any]] = []
         for call in plan.calls:
             expected = self.twin.url(step.module, call.action)
             if call.url != expected or call.url not in self.twin.allowed_urls:
@@ -749,7 +956,28 @@ class Mes:
                    f"call{plural}: {names}.",
                    {"round": round_, "backend": plan.backend})
 
-    async def _run_round(self, order_id: int, idx: int, round_: int) -> str | None:
+    async def _release_first(self, step: SkillStep, state: PlantState
+                             ) -> tuple[list[dict[str, Any]], PlantState]:
+        """A transport from a module that stopped mid-process (a recovery) first makes the
+        module ready to hand its workpiece over, with its own functionalities that still
+        work: the calls, and the state they lead to (what the robot's operator plans on)."""
+        src = step.params.get("from")
+        mod = self.twin.description.module(str(src)) if src else None
+        if mod is None or mod.handover is None or step.module == mod.id \
+                or handover_ready(self.twin.description, state, mod.id):
+            return [], state
+        status = await self.plant.status(mod.id)
+        broken = frozenset(str(u.get("functionality")) for u in status.get("unavailable") or []
+                           if isinstance(u, dict) and u.get("functionality"))
+        found = release_calls(self.twin, state, mod.id, broken)
+        after = state
+        for call in found:
+            after = apply_call(self.twin.description, after, mod.id, call.action,
+                               call.params).state
+        return [{"module": mod.id, "functionality": c.action, "url": c.url,
+                 "params": c.params, "description": c.description} for c in found], after
+
+    async def _run_round(self, order_id: int, idx: int, round_: int) -> StepFailure | None:
         """Send this round's calls in order; the failure that stops the round, or None."""
         rows = [c for c in self.store.calls(order_id, idx)
                 if c["round"] == round_ and c["state"] != "superseded"]
@@ -765,9 +993,13 @@ class Mes:
                 return failure
         return None
 
-    async def _send_with_retry(self, order_id: int, call: dict[str, Any]) -> str | None:
-        retries = self.config.retries - (int(call["attempt"]) - 1)
-        same_key_resends = 0
+    async def _send_with_retry(self, order_id: int, call: dict[str, Any]
+                               ) -> StepFailure | None:
+        """Send a call until it is done, with the twin's bounded backoff: a retryable
+        answer gets a new attempt (a new key), no answer is resent with the same key."""
+        backoff = self.twin.description.recovery.backoff
+        retries = max(self.config.retries, backoff.tries) - (int(call["attempt"]) - 1)
+        resends = 0
         while True:
             if call["state"] == "failed":
                 outcome = CallOutcome(False, call["http_status"], call.get("result"),
@@ -781,25 +1013,27 @@ class Mes:
                 outcome = await self._send(order_id, call)
                 if outcome.ok:
                     return None
-                if not outcome.answered and same_key_resends < self.config.retries:
-                    same_key_resends += 1  # the outcome is unknown: the same key is safe
+                if not outcome.answered and resends < max(self.config.retries, backoff.tries):
+                    await asyncio.sleep(backoff.delay(resends))  # the plant may be restarting
+                    resends += 1  # the outcome is unknown: the same key is safe
                     call = self.store.call(call["id"])
                     continue
                 self.store.record_result(call["id"], ok=False, http_status=outcome.http_status,
                                          result=outcome.body, error_type=outcome.error_type,
                                          retryable=outcome.retryable)
-            text = (f"{call['module']}.{call['functionality']} failed "
-                    f"({outcome.http_status or 'no answer'} {outcome.error_type}): "
-                    f"{outcome.message}")
-            self._emit(order_id, "mes", "call_failed", text,
-                       {"call": call["id"], "retryable": outcome.retryable})
+            failure = _failure(call, outcome)
+            self._emit(order_id, "mes", "call_failed", failure.text,
+                       {"call": call["id"], "retryable": outcome.retryable,
+                        "cause": failure.cause})
             if outcome.answered and outcome.retryable and retries > 0:
+                n = max(self.config.retries, backoff.tries) - retries
+                await asyncio.sleep(backoff.delay(n, failure.retry_after_s))
                 retries -= 1
                 call = self.store.call(self.store.new_attempt(call["id"]))
                 self._emit(order_id, "mes", "retry", f"Retrying {call['functionality']} "
                            f"(attempt {call['attempt']}).")
                 continue
-            return text
+            return failure
 
     async def _send(self, order_id: int, call: dict[str, Any]) -> CallOutcome:
         """Write-ahead, send, record: the result is committed before the next call."""
@@ -837,6 +1071,23 @@ class Mes:
                                                plant_time_s=ev.get("time_s"))
 
 
+def _segments(order: dict[str, Any]) -> list[dict[str, Any]]:
+    """The recovery segments of an order's plan (oldest first)."""
+    plan = order.get("plan") or {}
+    return list(plan.get("segments") or [])
+
+
+def _segment_start(order: dict[str, Any]) -> int:
+    """The first step of the segment the order runs now (0 without a recovery)."""
+    segs = _segments(order)
+    return int(segs[-1]["from_step"]) if segs else 0
+
+
+def _next_step(steps: list[dict[str, Any]]) -> int:
+    """The first step still to do (failed steps were recovered by a later segment)."""
+    return next((s["idx"] for s in steps if s["state"] in ("pending", "running")), len(steps))
+
+
 def _dump(model: Any) -> dict[str, Any] | None:
     return None if model is None else dict(model.model_dump(mode="json"))
 
@@ -845,6 +1096,18 @@ def _place_text(module: str | None, place: str | None) -> str:
     if module is None:
         return place or "an unknown place"
     return f"{module}/{place}"
+
+
+def _failure(call: dict[str, Any], outcome: CallOutcome) -> StepFailure:
+    """A failed call as the recovery sees it (the plant's ``error.cause`` if it gave one)."""
+    err = (outcome.body or {}).get("error") if isinstance(outcome.body, dict) else None
+    err = err if isinstance(err, dict) else {}
+    after = err.get("retry_after_s")
+    text = (f"{call['module']}.{call['functionality']} failed "
+            f"({outcome.http_status or 'no answer'} {outcome.error_type}): {outcome.message}")
+    return StepFailure(text, cause_of(outcome.error_type, err.get("cause"), outcome.http_status),
+                       call["module"], call["functionality"], outcome.retryable,
+                       float(after) if isinstance(after, (int, float)) else None)
 
 
 def _error_message(body: Any) -> str:

@@ -90,16 +90,19 @@ def _kind(desc: PlantDescription, step: StepLike) -> str:
     return skill.kind
 
 
-def route_of(steps: Sequence[StepLike], desc: PlantDescription) -> Route:
-    """The route of a verified plan (see the module docstring)."""
+def route_of(steps: Sequence[StepLike], desc: PlantDescription, start: str | None = None
+             ) -> Route:
+    """The route of a verified plan (see the module docstring); ``start`` is the module the
+    workpiece rests at before the first step (a recovery plan), else it is in storage. A
+    recovery may start on a mover (a workpiece left on the robot's tray)."""
     roles = module_roles(desc)
-    visits: list[str] = []
+    visits: list[str] = [start] if start is not None else []
     enter: list[int | None] = []
     mover: list[str | None] = []
     leave: list[str | None] = []
     at: list[int] = []
     strange = ""
-    current: str | None = None
+    current: str | None = start
     for i, step in enumerate(steps):
         kind = _kind(desc, step)
         at.append(max(len(visits) - 1, 0))
@@ -132,8 +135,8 @@ def route_of(steps: Sequence[StepLike], desc: PlantDescription) -> Route:
                 if step.module != current:
                     strange = strange or (f"step {i + 1} ({step.skill}) is on {step.module}, "
                                           f"but the workpiece is at {current!r}")
-    for mod in visits:
-        if roles.get(mod) == "mover":
+    for j, mod in enumerate(visits):
+        if roles.get(mod) == "mover" and not (j == 0 and start is not None):
             strange = strange or f"the workpiece would rest on the mover {mod}"
         if desc.module(mod) is None:
             strange = strange or f"{mod!r} is not a module of the plant"
@@ -230,6 +233,32 @@ class ModuleLocks:
         async with cond:
             self.positions[order_id] = (route, visit)
             cond.notify_all()
+
+    async def reroute(self, order_id: int, route: Route, timeout_s: float) -> bool:
+        """Follow a recovery plan from where the workpiece is (``route.visits[0]``): keep that
+        module, give every other token back, and wait (at most ``timeout_s``) until the new
+        route leaves the plant safe; ``False`` if it did not (the order must stop)."""
+        here = route.visits[0]
+        cond = self._cond()
+        async with cond:
+            for mod in [m for m, o in self.owners.items() if o == order_id and m != here]:
+                del self.owners[mod]
+            self.owners[here] = order_id
+            self.positions.pop(order_id, None)
+            cond.notify_all()
+
+            def safe() -> bool:
+                trial = dict(self.positions)
+                trial[order_id] = (route, 0)
+                return is_safe(trial)
+
+            try:
+                await asyncio.wait_for(cond.wait_for(safe), timeout_s)
+            except TimeoutError:
+                return False
+            self.positions[order_id] = (route, 0)
+            cond.notify_all()
+        return True
 
     def held_by(self, order_id: int) -> list[str]:
         return sorted(m for m, o in self.owners.items() if o == order_id)

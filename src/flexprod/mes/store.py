@@ -365,6 +365,30 @@ class OrderStore:
             db.execute("UPDATE orders SET plan_json = ?, workpiece = ?, state = 'planned', "
                        "updated_at = ? WHERE id = ?", (_dumps(plan), workpiece, now, order_id))
 
+    def add_segment(self, order_id: int, after_idx: int, steps: list[dict[str, Any]],
+                    segment: dict[str, Any], workpiece: str | None) -> None:
+        """A recovery: the steps after ``after_idx`` (never started) give way to ``steps``;
+        the plan records the segment (where it starts, why, for which workpiece) and the
+        order's product piece becomes ``workpiece``. One transaction: a crash keeps the old
+        plan or the new one, never half of each."""
+        now = time.time()
+        with self._tx("store a recovery plan") as db:
+            row = db.execute("SELECT plan_json FROM orders WHERE id = ?", (order_id,)).fetchone()
+            if row is None:
+                raise OrderNotFoundError(f"no order {order_id}")
+            plan = json.loads(row[0]) if row[0] else {}
+            plan.setdefault("segments", []).append({**segment, "from_step": after_idx + 1})
+            db.execute("DELETE FROM steps WHERE order_id = ? AND idx > ? AND state = 'pending'",
+                       (order_id, after_idx))
+            for offset, step in enumerate(steps, start=after_idx + 1):
+                db.execute(
+                    "INSERT INTO steps (order_id, idx, skill, module, params_json, explanation,"
+                    " state) VALUES (?, ?, ?, ?, ?, ?, 'pending')",
+                    (order_id, offset, step["skill"], step["module"],
+                     _dumps(step.get("params") or {}), step.get("explanation", "")))
+            db.execute("UPDATE orders SET plan_json = ?, workpiece = COALESCE(?, workpiece), "
+                       "updated_at = ? WHERE id = ?", (_dumps(plan), workpiece, now, order_id))
+
     def set_plan_only(self, order_id: int, plan: dict[str, Any]) -> None:
         """Keep the agent's answer of a refused order (its reason and violations)."""
         with self._tx("store a refused plan") as db:

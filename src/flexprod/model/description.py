@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from flexprod.errors import DescriptionError, ExpressionError
 from flexprod.model.expressions import parse_condition, parse_effect
+from flexprod.model.recovery import RecoveryPolicy
 
 __all__ = [
     "Clause",
@@ -244,6 +245,7 @@ class WorkpieceBase(_Strict):
     features: list[str] = []
     checks: list[str] = []
     returned: bool = False
+    rejected: bool = False  # a check found the material faulty: never stock again
 
 
 class WorkpieceSpec(WorkpieceBase):
@@ -261,6 +263,7 @@ class PlantDescription(_Strict):
     rules: list[RuleSpec] = []
     modules: list[ModuleSpec] = Field(min_length=1)
     stock: list[WorkpieceSpec] = []
+    recovery: RecoveryPolicy = Field(default_factory=RecoveryPolicy)
 
     def module(self, module_id: str) -> ModuleSpec | None:
         return next((m for m in self.modules if m.id == module_id), None)

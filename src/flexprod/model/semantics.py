@@ -52,7 +52,7 @@ def initial_state(plant: PlantDescription) -> PlantState:
     for wp in plant.stock:
         state.workpieces[wp.id] = WorkpieceState(
             id=wp.id, material=wp.material, shape=wp.shape, features=list(wp.features),
-            checks=list(wp.checks), returned=wp.returned,
+            checks=list(wp.checks), returned=wp.returned, rejected=wp.rejected,
         )
         state.places[wp.location.module][wp.location.place] = wp.id
     state.check_invariant()

@@ -29,12 +29,13 @@ class WorkpieceState:
     features: list[str] = field(default_factory=list)
     checks: list[str] = field(default_factory=list)
     returned: bool = False
+    rejected: bool = False  # a check found the material faulty: never stock again
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "id": self.id, "material": self.material, "shape": self.shape,
             "features": sorted(self.features), "checks": sorted(self.checks),
-            "returned": self.returned,
+            "returned": self.returned, "rejected": self.rejected,
         }
 
     @classmethod
@@ -43,6 +44,7 @@ class WorkpieceState:
             id=str(data["id"]), material=str(data["material"]),
             shape=str(data.get("shape", "sheet")), features=list(data.get("features", [])),
             checks=list(data.get("checks", [])), returned=bool(data.get("returned", False)),
+            rejected=bool(data.get("rejected", False)),
         )
 
 
@@ -63,7 +65,7 @@ class PlantState:
             outside=list(self.outside),
             workpieces={
                 k: WorkpieceState(w.id, w.material, w.shape, list(w.features), list(w.checks),
-                                  w.returned)
+                                  w.returned, w.rejected)
                 for k, w in self.workpieces.items()
             },
         )

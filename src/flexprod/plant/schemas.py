@@ -29,6 +29,7 @@ __all__ = [
     "ModuleStatusBody",
     "RemovedBody",
     "StateBody",
+    "UnavailableBody",
     "WorkpieceBody",
     "WorkpieceHistoryBody",
     "error_responses",
@@ -46,6 +47,11 @@ class ErrorDetail(BaseModel):
     allowed: Any = None
     state: dict[str, Any] | None = None
     retryable: bool | None = None
+    cause: str | None = Field(default=None, description="a fault's cause: transient, "
+                              "offline, recharge, broken_tool, quality_defect, faulty_material")
+    retry_after_s: float | None = Field(default=None,
+                                        description="when the module is back (wall seconds)")
+    details: dict[str, Any] | None = None
 
 
 class ErrorBody(BaseModel):
@@ -61,6 +67,7 @@ class WorkpieceBody(BaseModel):
     features: list[str]
     checks: list[str]
     returned: bool
+    rejected: bool = False
 
 
 class EventBody(BaseModel):
@@ -78,6 +85,16 @@ class EventBody(BaseModel):
     data: dict[str, Any]
 
 
+class UnavailableBody(BaseModel):
+    """What a module cannot do now, as a real machine's state says (a broken tool, offline
+    for maintenance, recharging); ``functionality`` ``None``: nothing at all."""
+
+    cause: str
+    functionality: str | None
+    until_s: float | None
+    message: str
+
+
 class ModuleStatusBody(BaseModel):
     """Live operational data of one module (``GET /{module}/status``)."""
 
@@ -89,6 +106,7 @@ class ModuleStatusBody(BaseModel):
     vars: dict[str, Any]
     places: dict[str, str | None]
     workpieces: dict[str, WorkpieceBody]
+    unavailable: list[UnavailableBody] = []
 
 
 class CallBody(BaseModel):

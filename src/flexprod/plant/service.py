@@ -19,6 +19,7 @@ The OpenAPI description declares every answer's shape (:mod:`flexprod.plant.sche
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import AsyncIterator
 from typing import Annotated, Any
 
@@ -86,13 +87,20 @@ def error_body(exc: FlexprodError) -> tuple[int, dict[str, Any]]:
         err["state"] = exc.state
     if isinstance(exc, FaultError):
         err["retryable"] = exc.retryable
+        err["cause"] = exc.cause
+        if exc.retry_after_s is not None:
+            err["retry_after_s"] = exc.retry_after_s
+        if exc.details:
+            err["details"] = exc.details
     return status, {"error": err}
 
 
 def error_response(exc: FlexprodError) -> JSONResponse:
     """The JSON response for one of our errors (a retryable fault says when to retry)."""
     status, body = error_body(exc)
-    headers = {"Retry-After": "1"} if isinstance(exc, FaultError) and exc.retryable else None
+    headers = None
+    if isinstance(exc, FaultError) and exc.retryable:  # whole seconds, as RFC 9110 says
+        headers = {"Retry-After": str(max(1, math.ceil(exc.retry_after_s or 1)))}
     return JSONResponse(body, status_code=status, headers=headers)
 
 

@@ -55,13 +55,14 @@ from flexprod.model.description import (
 )
 from flexprod.model.semantics import CallResult, apply_call, initial_state, resolve
 from flexprod.model.state import OUTSIDE, PlantState
-from flexprod.plant.clock import Clock, TimeScale
+from flexprod.plant.clock import Clock, TimeScale, format_clock
 from flexprod.plant.distributed import (
     HandoverRequest,
     PeerLink,
     merge_module,
     reads_other_modules,
 )
+from flexprod.plant.disturbances import DisturbanceDrawer, DisturbanceProfile
 from flexprod.plant.events import (
     Event,
     EventKind,
@@ -172,8 +173,10 @@ class SimulatedPlant:
 
     def __init__(self, description: PlantDescription,
                  time_scale: TimeScale | str | float | None = None, *,
-                 owned: Iterable[str] | None = None, peers: PeerLink | None = None) -> None:
+                 owned: Iterable[str] | None = None, peers: PeerLink | None = None,
+                 disturbances: DisturbanceProfile | None = None) -> None:
         self.description = description
+        self.disturbances = DisturbanceDrawer(disturbances) if disturbances else None
         self._initial_description = description
         self.clock = Clock(time_scale)
         self.events = EventLog()
@@ -213,8 +216,16 @@ class SimulatedPlant:
             "module": mod.id, "name": mod.name, "kind": mod.kind,
             "busy": self._locks.busy(mod.id), "time_s": self.clock.now(),
             "vars": copy.deepcopy(self.state.vars[mod.id]), "places": places,
-            "workpieces": wps,
+            "workpieces": wps, "unavailable": self.unavailable(mod.id),
         }
+
+    def unavailable(self, module_id: str) -> list[dict[str, Any]]:
+        """What the module reports it cannot do now (a broken tool, offline, recharging), as
+        a real machine's state would say; ``functionality`` ``None`` means all of them."""
+        now = self.clock.module_time(module_id)
+        return [{"cause": f.cause, "functionality": f.spec.functionality,
+                 "until_s": f.until_s, "message": f.reason}
+                for f in self.faults.lasting(module_id, now)]
 
     def state_dump(self) -> dict[str, Any]:
         """The whole state (``GET /state``): ``PlantState.to_dict()`` plus the clock."""
@@ -238,6 +249,8 @@ class SimulatedPlant:
         self.clock.reset()
         self.events.clear()
         self.faults.clear()
+        if self.disturbances is not None:  # the same seed again: the same disturbances
+            self.disturbances = DisturbanceDrawer(self.disturbances.profile)
         self._release_hanging()
         self._idempotent.clear()
         self._ready_at.clear()
@@ -254,15 +267,23 @@ class SimulatedPlant:
         self._version += 1
 
     def inject_fault(self, spec: FaultSpec) -> Fault:
-        """Arm a fault on an existing functionality (404 kinds if it does not exist)."""
-        resolve(self.description, spec.module, spec.functionality)
-        fault = self.faults.add(spec)
+        """Arm a fault on an existing module or functionality (404 kinds if there is none)."""
+        mod = self.module(spec.module)
+        if spec.functionality is not None:
+            resolve(self.description, spec.module, spec.functionality)
+        features = sorted(f.name for f in self.description.features)
+        if spec.feature is not None and spec.feature not in features:
+            raise ParameterError(f"unknown feature {spec.feature!r}", parameter="feature",
+                                 allowed=features)
+        fault = self.faults.add(spec, self.clock.module_time(mod.id))
+        what = f"{spec.module}.{spec.functionality}" if spec.functionality else spec.module
+        extra = {"timeout": f" after {spec.after_s:g} s"}.get(spec.mode, "")
+        if spec.for_s is not None:
+            extra = f" for {spec.for_s:g} s"
         self.events.append(
             time_s=self.clock.now(), module=spec.module, kind="info",
             functionality=spec.functionality,
-            message=f"Fault {fault.id} armed on {spec.module}.{spec.functionality}: "
-                    f"{spec.mode}" + (f" after {spec.after_s:g} s" if spec.mode == "timeout"
-                                      else ""),
+            message=f"Fault {fault.id} armed on {what}: {spec.mode}{extra}.",
             data={"fault": fault.to_dict()})
         return fault
 
@@ -349,7 +370,12 @@ class SimulatedPlant:
             earliest = max([self._ready_at.get(w, 0.0) for w in involved]
                            + [self.clock.module_time(m) for m in diff.touched_modules
                               if m != mod.id] + [0.0])
-            fault = self.faults.strike(mod.id, func.name)
+            if self.disturbances is not None:
+                drawn = self.disturbances.draw(mod.id, func.name)
+                if drawn is not None:
+                    self.inject_fault(drawn)
+            fault = self.faults.strike(mod.id, func.name,
+                                       max(self.clock.module_time(mod.id), earliest))
         if fault is not None:
             await self._fail(mod, func, result, fault, involved, earliest)
         start, end = self.clock.reserve(mod.id, result.duration_s, earliest)
@@ -509,31 +535,76 @@ class SimulatedPlant:
 
     async def _fail(self, mod: ModuleSpec, func: FunctionalitySpec, result: CallResult,
                     fault: Fault, involved: list[str], earliest: float) -> None:
-        """Let the fault strike: spend its time, log it, raise; the state stays as it was."""
-        spent = {"timeout": fault.spec.after_s, "misread": result.duration_s}.get(
-            fault.spec.mode, 0.0)
-        _, end = self.clock.reserve(mod.id, spent, earliest)
-        ended_early = await self.clock.wait(spent, self._released)
+        """Let the fault strike: spend its time, log it, raise. Only ``defect`` and
+        ``faulty_material`` change the plant (the workpiece is found not as specified)."""
+        mode = fault.spec.mode
+        spent = {"timeout": fault.spec.after_s, "misread": result.duration_s,
+                 "defect": result.duration_s, "faulty_material": result.duration_s}.get(mode, 0.0)
+        if fault.until_s is not None:  # the module is away until then: its timeline says so
+            spent = max(fault.until_s - max(self.clock.module_time(mod.id), earliest), 0.0)
+        start, end = self.clock.reserve(mod.id, spent, earliest)
+        hangs = mode == "timeout"
+        ended_early = await self.clock.wait(spent, self._released) if hangs else False
+        if mode in ("misread", "defect", "faulty_material"):
+            await self.clock.wait(spent)
         reason = fault.reason
         if ended_early:  # the fault was removed or the plant reset while the call hung
             self.clock.release(mod.id)
             end = self.clock.now()
             spent = 0.0
             reason += ", ended early: the fault was removed"
-        data: dict[str, Any] = {"fault": fault.id, "mode": fault.spec.mode, "duration_s": spent}
-        if fault.spec.mode == "timeout" and not ended_early:
+        data: dict[str, Any] = {"fault": fault.id, "mode": mode, "duration_s": spent,
+                                "cause": fault.cause}
+        if mode == "timeout" and not ended_early:
             reason += f" after {spent:g} s"
-        if fault.spec.mode == "misread":
+        if mode == "misread":
             data["reading"] = "#~?%&" + "!" * (fault.hits % 3)
             reason += f": reading {data['reading']!r} is implausible, the effect was not applied"
-        retryable = fault.retryable and func.retryable
+        retry_after = None
+        if fault.until_s is not None:
+            back = fault.until_s - (self.clock.now() if not self.clock.instant else start)
+            retry_after = round(max(back, 0.0) / (self.clock.scale.speed or float("inf")), 3)
+            reason += f"; back at {format_clock(fault.until_s)} (plant time)"
+            data["until_s"] = fault.until_s
+        if mode in ("defect", "faulty_material"):
+            reason, found = await self._find_defect(mod, fault, involved, reason)
+            data |= found
+        retryable = fault.retryable and (func.retryable or fault.windowed)
         data["retryable"] = retryable
         self.events.append(
             time_s=end, module=mod.id, kind="fault", component=self._component(mod, func),
             functionality=func.name, params=result.params, workpieces=involved,
             message=fault_message(mod, func, result.params, reason), data=data)
         raise FaultError(f"{mod.id}.{func.name}: {reason}", retryable=retryable,
-                         state=self._module_state(mod.id))
+                         state=self._module_state(mod.id), cause=fault.cause,
+                         retry_after_s=retry_after,
+                         details={k: v for k, v in data.items()
+                                  if k in ("feature", "workpiece", "until_s")})
+
+    async def _find_defect(self, mod: ModuleSpec, fault: Fault, involved: list[str],
+                           reason: str) -> tuple[str, dict[str, Any]]:
+        """What a failed check finds, applied to the workpiece: a defective feature is
+        taken off (it must be made again), faulty material is rejected for good."""
+        wp_id = involved[0] if involved else None
+        if wp_id is None:
+            return reason, {}
+        async with self._locks.state:
+            new = self.state.copy()
+            wp = new.workpieces[wp_id]
+            found: dict[str, Any] = {"workpiece": wp_id}
+            if fault.spec.mode == "faulty_material":
+                wp.rejected = True
+                reason += f": {wp_id} is rejected"
+            else:
+                feature = fault.spec.feature or (wp.features[-1] if wp.features else None)
+                if feature in wp.features:
+                    wp.features.remove(feature)
+                    found["feature"] = feature
+                    reason += f": {feature} of {wp_id} is not as specified and must be redone"
+            new.check_invariant()
+            self.state = new
+            self._version += 1
+        return reason, found
 
     # --- helpers -----------------------------------------------------------------------
 

@@ -32,6 +32,7 @@ from flexprod.model.description import (
     TermSpec,
     check_references,
 )
+from flexprod.model.recovery import RecoveryPolicy
 from flexprod.twin import semantic_ids as sem
 from flexprod.twin.values import (
     child,
@@ -156,6 +157,7 @@ def read_plant(plant_shell: model.AssetAdministrationShell, get_shell: GetShell,
                    for e in children(_need(sms, sem.own("ProcessRules"), where))],
             modules=modules,
             stock=[],
+            recovery=RecoveryPolicy.model_validate(_opt_value(info, "RecoveryPolicy") or {}),
         )
         check_references(description, file=f"AAS {plant_shell.id}")
     except (ValueError, DescriptionError) as exc:  # pydantic's ValidationError is a ValueError
