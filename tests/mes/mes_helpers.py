@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from collections.abc import AsyncIterator, Callable, Coroutine
+from collections.abc import AsyncIterator, Callable, Coroutine, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -47,6 +47,8 @@ class ScriptedAgents:
     operator_override: Callable[[SkillStep, TwinPlant, PlantState], OperatorPlan | None] | None \
         = None
     usage: AgentUsage = field(default_factory=AgentUsage)  # no model behind these agents
+    reads_events: bool = True  # like a model: it is shown the module's recent events
+    events_seen: list[list[str]] = field(default_factory=list)
 
     def plan_task(self, task: str, twin: TwinPlant, state: PlantState) -> ProcessPlan:
         self.manager_calls += 1
@@ -58,8 +60,10 @@ class ScriptedAgents:
                            workpiece=res.workpiece, target_features=res.target_features,
                            backend=self.backend)
 
-    def plan_skill(self, step: SkillStep, twin: TwinPlant, state: PlantState) -> OperatorPlan:
+    def plan_skill(self, step: SkillStep, twin: TwinPlant, state: PlantState,
+                   events: Sequence[str] = ()) -> OperatorPlan:
         self.operator_calls.append((step.module, step.skill))
+        self.events_seen.append(list(events))
         if self.operator_override is not None:
             plan = self.operator_override(step, twin, state)
             if plan is not None:

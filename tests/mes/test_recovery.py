@@ -11,6 +11,7 @@ from typing import Any
 import httpx
 from mes_helpers import CONTROL, harness, run
 
+from flexprod.agents.types import SkillStep
 from flexprod.mes.agents import make_agents
 from flexprod.mes.executor import Mes
 from flexprod.mes.store import OrderStore
@@ -260,4 +261,26 @@ def test_a_short_plant_outage_is_waited_out(tmp_path: Path) -> None:
             await mes.close()
             await http.aclose()
             store.close()
+    run(go())
+
+
+def test_an_operator_is_shown_the_modules_recent_events(tmp_path: Path) -> None:
+    """A model operator re-planning after a fault sees it in the paper's log form."""
+    from flexprod.agents.prompts import operator_prompt
+
+    async def go() -> None:
+        async with harness(tmp_path / "m.db") as h:
+            detail = await _order(h, "produce a steel sheet with a hole", {
+                "module": "cnc_1", "functionality": "drill", "mode": "once",
+                "retryable": False})
+            assert detail["state"] == "done", detail["reason"]
+            replans = [seen for (module, _), seen in zip(h.agents.operator_calls,
+                                                         h.agents.events_seen, strict=True)
+                       if module == "cnc_1"]
+            assert len(replans) == 2
+            assert any("failed in drill" in line for line in replans[1])
+            assert all(line.startswith("[cnc_1] [") for line in replans[1])
+            prompt = operator_prompt(h.twin, SkillStep(skill="M1", module="cnc_1"),
+                                     h.plant.state, replans[1])
+            assert "Recent events of the module:\n[cnc_1]" in prompt
     run(go())

@@ -12,6 +12,7 @@ Nothing unverified is ever returned, so no URL but the twin's is ever called.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from typing import Any
 
 from flexprod.agents.backends import Backend, PlannerBackend, as_backend
@@ -66,8 +67,10 @@ class OperatorAgent:
         self.backend: Backend = as_backend(backend)
         self.max_rounds = max(1, max_rounds)
 
-    def plan(self, step: SkillStep, twin: TwinPlant, state: PlantState) -> OperatorPlan:
-        """The calls for one skill step from the live state; raise :class:`PlanRefused`."""
+    def plan(self, step: SkillStep, twin: TwinPlant, state: PlantState,
+             events: Sequence[str] = ()) -> OperatorPlan:
+        """The calls for one skill step from the live state (and, for a model, the module's
+        recent ``events``); raise :class:`PlanRefused`."""
         start = time.perf_counter()
         if isinstance(self.backend, PlannerBackend):
             calls = search_calls(twin, state, step)
@@ -80,7 +83,7 @@ class OperatorAgent:
                                 backend=self.backend.name)
         plant = twin.description
         mod, _ = step_skill(plant, step)
-        prompt = operator_prompt(twin, step, state)
+        prompt = operator_prompt(twin, step, state, events)
         current = prompt
         violations: list[str] = []
         for round_no in range(1, self.max_rounds + 1):

@@ -14,6 +14,7 @@ from the plant's own skills.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -281,8 +282,11 @@ def _operator_example_text(twin: TwinPlant, ex: OperatorExample) -> str:
                        status=render.status_text(twin, mod.id, ex.state), answer=answer)
 
 
-def operator_prompt(twin: TwinPlant, step: SkillStep, state: PlantState | None = None) -> str:
-    """An operator agent's prompt for one skill step (paper Table 3, with live status)."""
+def operator_prompt(twin: TwinPlant, step: SkillStep, state: PlantState | None = None,
+                    events: Sequence[str] = ()) -> str:
+    """An operator agent's prompt for one skill step (paper Table 3, with live status and
+    the module's recent events in the paper's log form, so that a model can react to a
+    fault or a disturbance it did not expect)."""
     plant = twin.description
     mod, skill = step_skill(plant, step)
     examples = operator_examples(twin, mod.id, skill.id)
@@ -293,7 +297,8 @@ def operator_prompt(twin: TwinPlant, step: SkillStep, state: PlantState | None =
         context=render.operator_context(twin, mod.id, state),
         instructions=render.fill("operator_instructions", module_name=mod.name),
         examples="\n\n".join(_operator_example_text(twin, e) for e in examples) or "(none)",
-        input="{" + request + "}\nStatus: " + status)
+        input="{" + request + "}\nStatus: " + status
+        + ("\nRecent events of the module:\n" + "\n".join(events) if events else ""))
 
 
 def repair_prompt(prompt: str, answer: str, violations: list[str]) -> str:

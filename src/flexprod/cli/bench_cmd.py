@@ -9,7 +9,7 @@ from typing import Annotated, Any
 
 import typer
 
-from flexprod.cli.common import EXIT_ERROR, EXIT_OK, console, fail, print_json
+from flexprod.cli.common import EXIT_ERROR, EXIT_FAILED, EXIT_OK, console, fail, print_json
 from flexprod.errors import FlexprodError
 
 __all__ = ["register"]
@@ -60,6 +60,71 @@ def _print_summary(summary: dict[str, Any]) -> None:
             console.print(f"  … and {len(bad) - 30} more (see --json or --report)")
 
 
+def _print_disturbances(summary: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    def num(v: float | None, unit: str = "") -> str:
+        return "–" if v is None else f"{v:g}{unit}"
+
+    table = Table(title=f"flexprod bench --disturbances: {summary['total']['cases']} cases, "
+                        f"{summary.get('wall_s', 0):.1f} s")
+    for col in ("disturbance", "cases", "as expected", "done", "extra steps",
+                "makespan +s", "makespan +%"):
+        table.add_column(col, justify="left" if col == "disturbance" else "right")
+    for name, k in [*summary["kinds"].items(), ("all", summary["total"])]:
+        table.add_row(name, str(k["cases"]), f"{100 * (k['recovery_rate'] or 0):.0f}%",
+                      str(k["done"]), num(k["extra_steps"]), num(k["makespan_overhead_s"]),
+                      num(k["makespan_overhead_pct"], "%"),
+                      style="bold" if name == "all" else None)
+    console.print(table)
+    for case in summary["cases"]:
+        if not case["expected"]:
+            console.print(f"  [yellow]{case['case_id']}[/]: {'; '.join(case['problems'])}",
+                          highlight=False)
+
+
+def _run_disturbances(suite: Path | None, backend: str, timeout: float, as_json: bool) -> None:
+    """``flexprod bench --disturbances``: exit 0 if every case ended as expected, else 3."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from flexprod.bench.disturbances import (
+        DisturbanceResult,
+        disturbance_suite_path,
+        load_disturbance_suite,
+        run_disturbances,
+        summarize_disturbances,
+    )
+
+    try:
+        cases = load_disturbance_suite(suite)
+    except FlexprodError as exc:
+        fail(exc, EXIT_ERROR)
+    started = time.perf_counter()
+    progress = Progress("[progress.description]{task.description}", BarColumn(),
+                        MofNCompleteColumn(), TimeElapsedColumn(), console=console,
+                        disable=as_json)
+    try:
+        with progress:
+            task = progress.add_task("disturbances", total=len(cases))
+
+            def on_case(res: DisturbanceResult) -> None:
+                progress.update(task, advance=1, description=f"{res.case_id} "
+                                f"{'ok' if res.expected else 'FAIL'}")
+
+            results = run_disturbances(cases, backend, timeout_s=timeout, on_case=on_case)
+    except FlexprodError as exc:
+        fail(f"the benchmark could not run: {exc}", EXIT_ERROR)
+    summary = summarize_disturbances(results)
+    summary["wall_s"] = round(time.perf_counter() - started, 3)
+    summary["suite"] = str(suite or disturbance_suite_path())
+    summary["backend"] = backend
+    if as_json:
+        print_json(summary)
+    else:
+        _print_disturbances(summary)
+    raise typer.Exit(EXIT_OK if all(r.expected for r in results) else EXIT_FAILED)
+
+
 def register(app: typer.Typer) -> None:
     """Add this layer's commands to the main app."""
 
@@ -85,6 +150,10 @@ def register(app: typer.Typer) -> None:
             "--plant", help="The plant description (default: the reference plant).")] = None,
         timeout: Annotated[float, typer.Option(
             "--timeout", help="Seconds one run may take before it counts as failed.")] = 120.0,
+        disturbances: Annotated[bool, typer.Option(
+            "--disturbances", help="Run the disturbance suite instead (--suite: another "
+            "disturbance suite): recovery rate, extra steps, makespan overhead per kind; "
+            "exit 3 if a case did not end as expected.")] = False,
     ) -> None:
         """Measure plan quality like the paper: executable, solved, minimal, per case and tag.
 
@@ -101,6 +170,8 @@ def register(app: typer.Typer) -> None:
         from flexprod.model import load_description
 
         backends = list(dict.fromkeys(agent or [os.environ.get("FLEXPROD_AGENT") or "planner"]))
+        if disturbances:
+            _run_disturbances(suite, backends[0], timeout, as_json)
         try:
             description = load_description(plant)
             cases = load_suite(suite, description)

@@ -10,6 +10,7 @@ the benchmark need not know how a backend keeps its transcript.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -46,19 +47,23 @@ class OrderAgents(Protocol):
     ``plan_task`` returns a plan with ``outcome`` ``planned`` or ``refused``; ``plan_skill``
     returns the calls or raises :class:`~flexprod.errors.PlanRefused` (or another
     :class:`~flexprod.errors.AgentError`). Both plans are verified against the twin.
-    ``usage`` is what the agents' model has cost so far. Agents that also offer
+    ``usage`` is what the agents' model has cost so far; ``reads_events`` says whether
+    ``plan_skill`` wants the module's recent ``events`` (a model does; the built-in search
+    does not, and the MES then saves the read). Agents that also offer
     ``plan_order(task, twin, state, order)`` (as :class:`LayerAgents` does) plan every
     workpiece of an order; with ``plan_task`` alone an order makes one workpiece.
     """
 
     backend: str
+    reads_events: bool
 
     @property
     def usage(self) -> AgentUsage: ...
 
     def plan_task(self, task: str, twin: TwinPlant, state: PlantState) -> ProcessPlan: ...
 
-    def plan_skill(self, step: SkillStep, twin: TwinPlant, state: PlantState) -> OperatorPlan: ...
+    def plan_skill(self, step: SkillStep, twin: TwinPlant, state: PlantState,
+                   events: Sequence[str] = ()) -> OperatorPlan: ...
 
 
 class LayerAgents:
@@ -70,6 +75,7 @@ class LayerAgents:
     def __init__(self, spec: str | None = None) -> None:
         self._backend: Backend = make_backend(spec)
         self.backend = self._backend.name
+        self.reads_events = not isinstance(self._backend, PlannerBackend)
         self._manager = ManagerAgent(self._backend)
         self._operators: dict[str, OperatorAgent] = {}
 
@@ -93,12 +99,13 @@ class LayerAgents:
         never made from a piece in ``exclude``."""
         return self._manager.plan_order(task, twin, state, order, exclude=exclude)
 
-    def plan_skill(self, step: SkillStep, twin: TwinPlant, state: PlantState) -> OperatorPlan:
+    def plan_skill(self, step: SkillStep, twin: TwinPlant, state: PlantState,
+                   events: Sequence[str] = ()) -> OperatorPlan:
         """The verified calls of the operator agent of ``step.module``."""
         op = self._operators.get(step.module)
         if op is None:
             op = self._operators[step.module] = OperatorAgent(self._backend)
-        return op.plan(step, twin, state)
+        return op.plan(step, twin, state, events)
 
 
 def make_agents(spec: str | None = None) -> OrderAgents:

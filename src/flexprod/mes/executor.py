@@ -931,8 +931,14 @@ class Mes:
         self._remember_product(order_id, state)
         try:
             calls, state = await self._release_first(step, state)
+            events: list[str] = []
+            if getattr(self.agents, "reads_events", False):
+                try:  # context for a model, not a condition of the step
+                    events = await self.plant.recent_events(step.module)
+                except ExecutionError as exc:
+                    log.warning("order %s: %s", order_id, exc)
             plan: OperatorPlan = await self._agent(self.agents.plan_skill, step, self.twin,
-                                                   state)
+                                                   state, events)
         except AgentError as exc:
             why = str(exc)
             if isinstance(exc, PlanRefused) and exc.violations:

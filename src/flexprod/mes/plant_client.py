@@ -96,6 +96,23 @@ class PlantClient:
             raise ExecutionError(f"the status of {module} at {url} is not a JSON object")
         return body
 
+    async def recent_events(self, module: str, last: int = 8) -> list[str]:
+        """The module's last events in the paper's log form (what an LLM operator is shown
+        to react to the unexpected); empty if the twin holds no events service."""
+        url = self.twin.events_url
+        if url is None:
+            return []
+        self._guard(url)
+        try:
+            resp = await self._client.get(url, params={"module": module, "last": last,
+                                                       "format": "text"},
+                                          timeout=self.timeout_s)
+            resp.raise_for_status()
+        except httpx.HTTPError as exc:
+            raise ExecutionError(f"cannot read the events of {module} at {url}: {exc!r}"
+                                 ) from exc
+        return [line for line in resp.text.splitlines() if line.strip()]
+
     async def statuses(self, modules: list[str] | None = None) -> dict[str, dict[str, Any]]:
         """The live status of every module, or of ``modules`` (read concurrently)."""
         names = list(self.twin.status_urls) if modules is None else list(modules)

@@ -199,8 +199,15 @@ def create_control_app(plant: SimulatedPlant, modules: list[str] | None = None) 
     async def events(
         since: Annotated[int, Query(ge=0)] = 0,
         format: Annotated[str, Query(pattern="^(json|text)$")] = "json",
+        module: Annotated[str | None, Query(description="only this module's events")] = None,
+        last: Annotated[int | None, Query(ge=1, le=1000,
+                                          description="only the last N of them")] = None,
     ) -> Any:
         found = plant.events.since(since)
+        if module is not None:
+            found = [e for e in found if e.module == module]
+        if last is not None:
+            found = found[-last:]
         if format == "text":
             return PlainTextResponse("".join(e.text() + "\n" for e in found))
         return [e.to_dict() for e in found]

@@ -44,7 +44,10 @@ class TwinPlant:
 
     @property
     def allowed_urls(self) -> frozenset[str]:
-        return frozenset(self.functionality_urls.values()) | frozenset(self.status_urls.values())
+        """Every URL the MES may reach: the twin's functionality, status and events URLs."""
+        events = frozenset({self.events_url}) if self.events_url else frozenset()
+        return frozenset(self.functionality_urls.values()) | \
+            frozenset(self.status_urls.values()) | events
 
 
 def twin_from_description(description: PlantDescription, control_url: str) -> TwinPlant:
