@@ -1,23 +1,36 @@
-"""MES throughput on the whole stack in instant mode (plant, AAS server, MES; HTTP included).
+"""MES speed on the whole stack in instant mode (plant, AAS server, MES; loopback HTTP).
 
-Reports the wall time per order (orders sent one after another) and the orders per minute
-for 100 orders sent in concurrent batches. The reference stock holds 12 raw workpieces, so the
-plant's stock is reset between batches (``POST /admin/reset``); the MES's SQLite file keeps
-every order.
+Measures, in one run:
 
-    python benchmarks/mes_throughput.py [--orders 100] [--batch 10] [--json]
+1. **per-order wall time**, one order at a time, on the reference plant and on a generated
+   50-module plant (the loop must not grow with the plant);
+2. the **raw loopback HTTP time** of the functionality calls those orders made, replayed
+   straight to the plant on a fresh stock with the same HTTP client: the floor the MES's
+   per-order time is compared with;
+3. **orders per minute at 1, 5 and 10 concurrent orders** (the stock is reset between
+   batches: the reference stock holds 12 raw workpieces).
+
+The client waits for an order with one long-poll request (``GET /orders/{id}?wait_s=``), so
+the figures measure the MES, not the benchmark's own polling.
+
+    python benchmarks/mes_throughput.py [--orders 30] [--sequential 10] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import json
 import statistics
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import httpx
+import yaml
 
+from flexprod.model.generate import generate_plant
 from flexprod.stack import Stack
 
 TASKS = [
@@ -32,80 +45,96 @@ TASKS = [
     "drill a hole into a wooden sheet",
     "engrave a logo into a steel sheet",
 ]
-TERMINAL = ("done", "failed", "refused", "held", "cancelled")
 
 
-def _wait(client: httpx.Client, ids: list[int], poll_s: float = 0.02) -> list[dict[str, Any]]:
-    pending = set(ids)
-    while pending:
-        for row in client.get("/orders").json():
-            if row["id"] in pending and row["state"] in TERMINAL:
-                pending.discard(row["id"])
-        if pending:
-            time.sleep(poll_s)
-    return [client.get(f"/orders/{i}").json()["summary"] for i in ids]
+async def _order(mes: httpx.AsyncClient, task: str) -> dict[str, Any]:
+    oid = (await mes.post("/orders", json={"task": task})).json()["id"]
+    detail = (await mes.get(f"/orders/{oid}", params={"wait_s": 120})).json()
+    if detail["state"] != "done":
+        raise RuntimeError(f"order {oid}: {detail['state']}: {detail['reason']}")
+    return dict(detail)
+
+
+async def _sequential(stack: Stack, n: int) -> tuple[list[float], list[float], int]:
+    """Per-order wall times, and the raw HTTP time of each order's calls replayed."""
+    assert stack.urls is not None
+    walls, raws, calls = [], [], 0
+    async with httpx.AsyncClient(base_url=stack.urls.mes_url, timeout=120) as mes, \
+            httpx.AsyncClient(base_url=stack.urls.control_url, timeout=120) as plant:
+        for i in range(n + 1):  # the first one warms up (imports, connections)
+            await plant.post("/admin/reset")
+            t0 = time.perf_counter()
+            detail = await _order(mes, TASKS[i % len(TASKS)])
+            wall = time.perf_counter() - t0
+            done = [c for c in detail["calls"] if c["state"] == "done"]
+            await plant.post("/admin/reset")
+            t0 = time.perf_counter()
+            for c in done:  # the same calls, straight to the plant (the floor)
+                r = await plant.post(c["url"], json=c["params"])
+                r.raise_for_status()
+            raw = time.perf_counter() - t0
+            if i:
+                walls.append(wall)
+                raws.append(raw)
+                calls += len(done)
+    return walls, raws, calls
+
+
+async def _concurrent(stack: Stack, orders: int, concurrency: int) -> dict[str, Any]:
+    assert stack.urls is not None
+    async with httpx.AsyncClient(base_url=stack.urls.mes_url, timeout=120) as mes, \
+            httpx.AsyncClient(base_url=stack.urls.control_url, timeout=120) as plant:
+        wall = 0.0
+        for start in range(0, orders, concurrency):
+            await plant.post("/admin/reset")  # untimed: a fresh stock for the batch
+            n = min(concurrency, orders - start)
+            t0 = time.perf_counter()
+            await asyncio.gather(*(_order(mes, TASKS[(start + k) % len(TASKS)])
+                                   for k in range(n)))
+            wall += time.perf_counter() - t0
+    return {"concurrency": concurrency, "orders": orders, "wall_s": round(wall, 2),
+            "orders_per_minute": round(orders / wall * 60, 1)}
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    return {"mean_ms": round(1000 * statistics.mean(values), 1),
+            "median_ms": round(1000 * statistics.median(values), 1)}
+
+
+def _generated(tmp: Path) -> Path:
+    path = tmp / "plant50.yaml"
+    path.write_text(yaml.safe_dump(generate_plant().model_dump(mode="json")))
+    return path
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--orders", type=int, default=100)
-    ap.add_argument("--batch", type=int, default=10, help="concurrent orders per stock reset")
+    ap.add_argument("--orders", type=int, default=30, help="orders per concurrency level")
     ap.add_argument("--sequential", type=int, default=10, help="orders for the per-order time")
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--db", default=None, help="keep the MES's SQLite file here")
     args = ap.parse_args()
-    with Stack(time_scale="instant", db=args.db) as stack:
-        assert stack.urls is not None
-        mes = httpx.Client(base_url=stack.urls.mes_url, timeout=60)
-        plant = httpx.Client(base_url=stack.urls.control_url, timeout=60)
-
-        # 1. one order at a time: wall time per order
-        per_order: list[float] = []
-        for i in range(args.sequential):
-            plant.post("/admin/reset")  # every order starts from the fresh stock
-            t0 = time.perf_counter()
-            oid = mes.post("/orders", json={"task": TASKS[i % len(TASKS)]}).json()["id"]
-            (summary,) = _wait(mes, [oid], poll_s=0.002)
-            per_order.append(time.perf_counter() - t0)
-            assert summary["outcome"] == "done", summary
-
-        # 2. N orders in concurrent batches: orders per minute, simulated makespan per batch
-        outcomes: dict[str, int] = {}
-        problems: list[str] = []
-        makespans: list[float] = []
-        calls = 0
-        t0 = time.perf_counter()
-        for start in range(0, args.orders, args.batch):
-            plant.post("/admin/reset")
-            n = min(args.batch, args.orders - start)
-            ids = [mes.post("/orders", json={"task": TASKS[(start + k) % len(TASKS)]}).json()
-                   ["id"] for k in range(n)]
-            for s in _wait(mes, ids):
-                outcomes[s["outcome"]] = outcomes.get(s["outcome"], 0) + 1
-                if s["outcome"] != "done":
-                    problems.append(f"order {s['order']}: {s['outcome']}: {s['reason']}")
-                calls += s["calls"]
-            makespans.append(plant.get("/state").json()["makespan_s"])
-        wall = time.perf_counter() - t0
-
-    result = {
-        "mode": "instant, whole stack over loopback HTTP, planner agents",
-        "sequential_orders": args.sequential,
-        "wall_s_per_order": {"mean": round(statistics.mean(per_order), 4),
-                             "median": round(statistics.median(per_order), 4),
-                             "max": round(max(per_order), 4)},
-        "orders": args.orders, "batch": args.batch, "outcomes": outcomes,
-        "not_done": problems,
-        "functionality_calls": calls,
-        "wall_s": round(wall, 2),
-        "orders_per_minute": round(args.orders / wall * 60, 1),
-        "simulated_makespan_s_per_batch": round(statistics.mean(makespans), 1),
-    }
+    result: dict[str, Any] = {"mode": "instant, whole stack over loopback HTTP, planner "
+                                      "agents, one process"}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, plant in (("reference", None), ("generated_50", _generated(Path(tmp)))):
+            with Stack(plant=plant, time_scale="instant") as stack:
+                walls, raws, calls = asyncio.run(_sequential(stack, args.sequential))
+                entry: dict[str, Any] = {
+                    "modules": len(stack.description.modules),
+                    "per_order": _stats(walls), "raw_http_of_its_calls": _stats(raws),
+                    "calls_per_order": round(calls / len(walls), 1),
+                    "ratio_to_raw": round(statistics.mean(walls) / statistics.mean(raws), 2)}
+                if name == "reference":
+                    entry["throughput"] = [asyncio.run(_concurrent(stack, args.orders, c))
+                                           for c in (1, 5, 10)]
+                result[name] = entry
+    ref, big = result["reference"]["per_order"], result["generated_50"]["per_order"]
+    result["generated_50_vs_reference"] = round(big["mean_ms"] / ref["mean_ms"], 2)
     if args.json:
         print(json.dumps(result, indent=2))
-    else:
-        for key, value in result.items():
-            print(f"{key:32s} {value}")
+        return
+    for key, value in result.items():
+        print(f"{key:28s} {value}")
 
 
 if __name__ == "__main__":

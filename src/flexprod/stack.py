@@ -32,6 +32,7 @@ from flexprod.mes.store import OrderStore
 from flexprod.model import load_description
 from flexprod.model.description import FunctionalitySpec, PlantDescription
 from flexprod.plant.clock import TimeScale
+from flexprod.plant.journal import PlantJournal
 from flexprod.plant.service import create_control_app
 from flexprod.plant.simulator import SimulatedPlant
 from flexprod.twin.builder import build_twin
@@ -141,7 +142,8 @@ class Stack:
     def __init__(self, *, plant: str | Path | None = None, time_scale: str | float = "instant",
                  agent: str | None = None, db: str | Path | None = None,
                  host: str = "127.0.0.1", control_port: int = 0, aas_port: int = 0,
-                 mes_port: int = 0, with_mes: bool = True) -> None:
+                 mes_port: int = 0, with_mes: bool = True,
+                 plant_state: str | Path | None = None) -> None:
         self.description = load_description(plant)
         self.time_scale = time_scale
         self.agent = agent
@@ -155,7 +157,10 @@ class Stack:
             self._tmp = tempfile.TemporaryDirectory(prefix="flexprod-")
             db = Path(self._tmp.name) / "mes.db"
         self.db_path = str(db)
-        self.plant = SimulatedPlant(self.description, time_scale=time_scale)
+        # the plant's own state file: with it a killed stack goes on where it was
+        self.journal = PlantJournal(plant_state) if plant_state is not None else None
+        self.plant = SimulatedPlant(self.description, time_scale=time_scale,
+                                    journal=self.journal)
         self.twin: TwinPlant | None = None
         self.mes: Mes | None = None
         self._servers: list[ServerThread] = []
@@ -183,7 +188,8 @@ class Stack:
         except (FlexprodError, OSError):
             self.stop()
             raise
-        self.plant.reset()  # plant time starts now, not when the process started
+        if not self.plant.restored:
+            self.plant.reset()  # plant time starts now, not when the process started
         self.urls = StackUrls(control.url, aas.url, mes_url, self.db_path)
         return self.urls
 
@@ -194,6 +200,9 @@ class Stack:
         if self.mes is not None:
             with contextlib.suppress(FlexprodError):
                 self.mes.store.close()
+        if self.journal is not None:
+            self.journal.close()
+            self.journal = None
         if self._tmp is not None:
             self._tmp.cleanup()
             self._tmp = None

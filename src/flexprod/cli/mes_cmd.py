@@ -310,6 +310,9 @@ def register(app: typer.Typer) -> None:
         = None,
         call_timeout: Annotated[float, typer.Option(
             help="with --aas: seconds to wait for one functionality call")] = 300.0,
+        plant_state: Annotated[Path | None, typer.Option(
+            "--plant-state", help="the simulated plant's SQLite state file (default: beside "
+            "--db, NAME.plant.db): a restart on the same files goes on where it was")] = None,
     ) -> None:
         """Start the whole system (or, with --aas, only the MES) and keep it up."""
         from flexprod.stack import Stack, build_mes, read_twin
@@ -326,7 +329,8 @@ def register(app: typer.Typer) -> None:
                 serve_app(create_mes_app(mes), sock)
                 return
             stack = Stack(plant=plant, time_scale=time_scale, agent=agent, db=db, host=host,
-                          control_port=control_port, aas_port=aas_port, mes_port=mes_port)
+                          control_port=control_port, aas_port=aas_port, mes_port=mes_port,
+                          plant_state=plant_state or db.with_suffix(".plant.db"))
             urls = stack.start()
         except (FlexprodError, ValueError) as exc:
             fail(str(exc))

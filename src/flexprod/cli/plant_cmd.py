@@ -65,17 +65,22 @@ def serve(
     disturbances: Annotated[Path | None, typer.Option(
         "--disturbances", help="a seeded profile of random disturbances (YAML) for soak "
         "runs: defects, faulty material, broken tools, offline modules, recharging")] = None,
+    state: Annotated[Path | None, typer.Option(
+        "--state", help="keep the plant's state, event log and idempotency store in this "
+        "SQLite file; a restart on it goes on where the plant was")] = None,
 ) -> None:
     """Run the control services of a simulated plant with uvicorn."""
     from flexprod.plant.clock import TimeScale
     from flexprod.plant.distributed import HttpPeers, parse_peers
     from flexprod.plant.disturbances import load_profile
+    from flexprod.plant.journal import PlantJournal
     from flexprod.plant.service import create_control_app
     from flexprod.plant.simulator import SimulatedPlant
 
     try:
         desc = load_description(plant_file)
         profile = load_profile(disturbances) if disturbances is not None else None
+        journal = PlantJournal(state) if state is not None else None
         scale = TimeScale.parse(time_scale)
         peers = parse_peers(peer or [])
         for m in peers:
@@ -86,9 +91,9 @@ def serve(
         if peers or distributed:
             sim = SimulatedPlant(desc, time_scale=scale, owned=module,
                                  peers=HttpPeers(peers) if peers else None,
-                                 disturbances=profile)
+                                 disturbances=profile, journal=journal)
         else:
-            sim = SimulatedPlant(desc, time_scale=scale, disturbances=profile)
+            sim = SimulatedPlant(desc, time_scale=scale, disturbances=profile, journal=journal)
         app = create_control_app(sim, modules=module or None)
     except ValueError as exc:
         fail(str(exc))
@@ -98,6 +103,8 @@ def serve(
     mode = (f"distributed, peers: {', '.join(f'{k}={v}' for k, v in peers.items()) or 'none'}"
             if peers or distributed else "whole plant simulated here")
     sock = listen(host, port, "plant control services")
+    if journal is not None:
+        mode += f"; state in {state}" + (" (went on from it)" if sim.restored else "")
     if profile is not None:
         mode += f"; random disturbances at rate {profile.rate:g}, seed {profile.seed}"
     console.print(f"serving {desc.name} ({served}; {mode}; time scale {scale}) on "

@@ -6,7 +6,8 @@
                                       → 201 the order (received); 422 for an order the
                                       plant cannot honour (nothing is stored)
     GET  /orders[?state=…]            the orders
-    GET  /orders/{id}                 the order with steps, calls, events, locations, summary
+    GET  /orders/{id}[?wait_s=S]      the order with steps, calls, events, locations, summary
+                                      (wait_s: once it has ended, or after S seconds)
     GET  /orders/{id}/events?since=N  its events after event id N (for live progress)
     POST /orders/{id}/cancel          cancel (at once if not started, else after its step;
                                       a held order's workpiece goes back to storage first)
@@ -144,7 +145,14 @@ def create_mes_app(mes: Mes) -> FastAPI:
         return [_brief(o) for o in mes.store.orders((state,) if state else None, jobs=False)]
 
     @app.get("/orders/{order_id}")
-    async def order(order_id: int) -> dict[str, Any]:
+    async def order(order_id: int, wait_s: float | None = Query(
+            None, gt=0, le=3600, allow_inf_nan=False,
+            description="long poll: answer once the order has ended, or after this many "
+                        "seconds with its state then")) -> dict[str, Any]:
+        if wait_s is not None:
+            mes.store.order(order_id)  # 404 before waiting
+            with contextlib.suppress(TimeoutError):
+                return await mes.wait(order_id, timeout_s=wait_s)
         return mes.detail(order_id)
 
     @app.get("/orders/{order_id}/events")

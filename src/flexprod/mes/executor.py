@@ -927,18 +927,27 @@ class Mes:
 
     async def _operator_plan(self, order_id: int, idx: int, step: SkillStep,
                              round_: int) -> None:
-        state = await self.plant.live_state()
+        model = bool(getattr(self.agents, "reads_events", False))
+        # the built-in operator plans on the modules the step touches (the order holds
+        # them); a model is shown the whole plant and the module's recent events
+        state = await (self.plant.live_state() if model else self._touched_state(step))
         self._remember_product(order_id, state)
         try:
             calls, state = await self._release_first(step, state)
             events: list[str] = []
-            if getattr(self.agents, "reads_events", False):
+            if model:
                 try:  # context for a model, not a condition of the step
                     events = await self.plant.recent_events(step.module)
                 except ExecutionError as exc:
                     log.warning("order %s: %s", order_id, exc)
-            plan: OperatorPlan = await self._agent(self.agents.plan_skill, step, self.twin,
-                                                   state, events)
+            try:
+                plan: OperatorPlan = await self._agent(self.agents.plan_skill, step,
+                                                       self.twin, state, events)
+            except AgentError:
+                if model:
+                    raise
+                calls, state = await self._release_first(step, await self.plant.live_state())
+                plan = await self._agent(self.agents.plan_skill, step, self.twin, state, events)
         except AgentError as exc:
             why = str(exc)
             if isinstance(exc, PlanRefused) and exc.violations:
@@ -961,6 +970,11 @@ class Mes:
                    f"Operator agent of {step.module} planned {step.skill} as {len(calls)} "
                    f"call{plural}: {names}.",
                    {"round": round_, "backend": plan.backend})
+
+    async def _touched_state(self, step: SkillStep) -> PlantState:
+        """The live state of the modules the step touches (read concurrently)."""
+        return state_from_statuses(await self.plant.statuses(
+            touched_modules(self.twin.description, step)))
 
     async def _release_first(self, step: SkillStep, state: PlantState
                              ) -> tuple[list[dict[str, Any]], PlantState]:

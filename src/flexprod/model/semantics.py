@@ -164,7 +164,9 @@ class _CallScope:
     def lookup(self, name: str) -> Any:
         if name in self.params:
             return self.params[name]
-        own = self.state.vars[self.module.id]
+        own = self.state.vars.get(self.module.id)
+        if own is None:  # a partial observation (see PlantState.holder)
+            raise PreconditionError(f"the state holds no observation of {self.module.id}")
         if name in own:
             return own[name]
         if name == "wp":

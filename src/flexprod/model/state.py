@@ -12,7 +12,7 @@ import copy
 from dataclasses import dataclass, field
 from typing import Any
 
-from flexprod.errors import InvariantError
+from flexprod.errors import InvariantError, PreconditionError
 from flexprod.model.expressions import PlaceRef
 
 __all__ = ["OUTSIDE", "PlantState", "WorkpieceState"]
@@ -71,9 +71,14 @@ class PlantState:
         )
 
     def holder(self, ref: PlaceRef) -> str | None:
+        """What the place holds; a module this state did not observe (the MES reads only
+        the modules a step touches) is an error, never a free place."""
         if ref.module is None or ref.module == OUTSIDE:
             return None
-        return self.places[ref.module][ref.place]
+        places = self.places.get(ref.module)
+        if places is None:
+            raise PreconditionError(f"the state holds no observation of {ref.module}")
+        return places[ref.place]
 
     def location(self, wp_id: str) -> PlaceRef | None:
         """Where the workpiece is, or ``None`` if it is nowhere (which would be a bug)."""

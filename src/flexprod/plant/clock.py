@@ -124,6 +124,21 @@ class Clock:
             return False
         return True
 
+    def to_dict(self) -> dict[str, object]:
+        """The timelines and plant time now (for the plant's journal)."""
+        return {"busy_until": dict(self._busy_until), "makespan": self._makespan,
+                "now": self.now()}
+
+    def restore(self, data: dict[str, object]) -> None:
+        """Go on from a journal's timelines: plant time continues where it was."""
+        busy = data.get("busy_until")
+        self._busy_until = {str(k): float(v) for k, v in busy.items()} \
+            if isinstance(busy, dict) else {}
+        self._makespan = float(data.get("makespan") or 0.0)  # type: ignore[arg-type]
+        if self.scale.speed is not None:
+            now = float(data.get("now") or 0.0)  # type: ignore[arg-type]
+            self._t0 = time.monotonic() - now / self.scale.speed
+
     def release(self, module: str) -> None:
         """The module is free now (a hanging call was ended early)."""
         self._busy_until[module] = min(self._busy_until.get(module, 0.0), self.now())

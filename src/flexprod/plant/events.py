@@ -65,6 +65,19 @@ class Event:
             "workpiece": self.workpiece, "message": self.message, "data": dict(self.data),
         }
 
+    def to_record(self) -> dict[str, Any]:
+        """Everything, for the plant's journal (``to_dict`` plus the workpieces)."""
+        return self.to_dict() | {"workpieces": list(self.workpieces)}
+
+    @classmethod
+    def from_record(cls, data: dict[str, Any]) -> Event:
+        return cls(seq=int(data["seq"]), time_s=float(data["time_s"]), module=data["module"],
+                   kind=data["kind"], message=str(data["message"]),
+                   component=data.get("component"), functionality=data.get("functionality"),
+                   params=dict(data.get("params") or {}), workpiece=data.get("workpiece"),
+                   data=dict(data.get("data") or {}),
+                   workpieces=tuple(data.get("workpieces") or ()))
+
     def text(self) -> str:
         """The paper's form: ``[module] [hh:mm:ss] message``."""
         return f"[{self.module or 'plant'}] [{format_clock(self.time_s)}] {self.message}"
@@ -155,6 +168,20 @@ class EventLog:
         self._events.clear()
         self._history.clear()
         self._wake()
+
+    def restore(self, events: list[Event], base: int) -> None:
+        """The log as a journal kept it (a restarted plant)."""
+        self._base = base
+        self._events = list(events)
+        self._history.clear()
+        for event in self._events:
+            for wp in event.workpieces:
+                self._history.setdefault(wp, []).append(event)
+
+    @property
+    def base(self) -> int:
+        """The sequence number before the first event kept (a reset forgets the older)."""
+        return self._base
 
     def append(self, *, time_s: float, module: str | None, kind: EventKind, message: str,
                component: str | None = None, functionality: str | None = None,

@@ -73,6 +73,7 @@ from flexprod.plant.events import (
     refused_message,
 )
 from flexprod.plant.faults import Fault, FaultInjector, FaultSpec
+from flexprod.plant.journal import PlantJournal, description_digest
 
 __all__ = ["SimulatedPlant"]
 
@@ -174,9 +175,12 @@ class SimulatedPlant:
     def __init__(self, description: PlantDescription,
                  time_scale: TimeScale | str | float | None = None, *,
                  owned: Iterable[str] | None = None, peers: PeerLink | None = None,
-                 disturbances: DisturbanceProfile | None = None) -> None:
+                 disturbances: DisturbanceProfile | None = None,
+                 journal: PlantJournal | None = None) -> None:
         self.description = description
         self.disturbances = DisturbanceDrawer(disturbances) if disturbances else None
+        self.journal = journal
+        self.restored = False  # whether the state came from the journal (a restart)
         self._initial_description = description
         self.clock = Clock(time_scale)
         self.events = EventLog()
@@ -193,6 +197,8 @@ class SimulatedPlant:
         for m in self.owned:
             self.module(m)
         self.peers = peers
+        if journal is not None:
+            self._open_journal(journal)
 
     # --- inspection --------------------------------------------------------------------
 
@@ -259,12 +265,14 @@ class SimulatedPlant:
                            message=f"The plant {desc.name} was reset with "
                                    f"{len(desc.stock)} workpiece(s) in stock.",
                            data={"stock": [w.id for w in desc.stock]})
+        self._persist(reset=True)
 
     def set_state(self, state: PlantState) -> None:
         """Replace the state (tests, benchmarks); it must satisfy the invariant."""
         state.check_invariant()
         self.state = state.copy()
         self._version += 1
+        self._persist()
 
     def inject_fault(self, spec: FaultSpec) -> Fault:
         """Arm a fault on an existing module or functionality (404 kinds if there is none)."""
@@ -285,6 +293,7 @@ class SimulatedPlant:
             functionality=spec.functionality,
             message=f"Fault {fault.id} armed on {what}: {spec.mode}{extra}.",
             data={"fault": fault.to_dict()})
+        self._persist()
         return fault
 
     def remove_fault(self, fault_id: str | None = None) -> int:
@@ -299,6 +308,7 @@ class SimulatedPlant:
             self.events.append(time_s=self.clock.now(), module=None, kind="info",
                                message=f"{n} fault(s) cleared"
                                        + (f" ({fault_id})" if fault_id else "") + ".")
+            self._persist()
         return n
 
     # --- calls -------------------------------------------------------------------------
@@ -324,15 +334,10 @@ class SimulatedPlant:
                     return {**stored[1], "replayed": True}
                 self._in_flight[key] = fingerprint
             try:
-                body = await self._execute(mod, func, params)
+                return await self._execute(mod, func, params, key, fingerprint)
             finally:
                 if key is not None:
                     self._in_flight.pop(key, None)
-            if key is not None:
-                self._idempotent[key] = (fingerprint, body)
-                while len(self._idempotent) > _IDEMPOTENCY_KEYS_KEPT:
-                    self._idempotent.pop(next(iter(self._idempotent)))  # the oldest
-            return body
 
     @staticmethod
     def _check_key(key: str, fingerprint: str, used_for: str | None) -> None:
@@ -356,10 +361,14 @@ class SimulatedPlant:
                 data={"error": type(exc).__name__})
             if exc.state is None:
                 exc.state = self._module_state(mod.id)
+            self._persist()
             raise
 
     async def _execute(self, mod: ModuleSpec, func: FunctionalitySpec,
-                       params: dict[str, Any] | None) -> dict[str, Any]:
+                       params: dict[str, Any] | None, key: str | None = None,
+                       fingerprint: str = "") -> dict[str, Any]:
+        """Check, wait the duration, apply; the new state, the event and the answer under
+        its idempotency key are one commit (kept by the journal together)."""
         if self.peers is not None and reads_other_modules(func):
             await self._refresh(mod, func, params)
         async with self._locks.state:
@@ -395,12 +404,15 @@ class SimulatedPlant:
             for wp in involved:
                 self._ready_at[wp] = end
             event = self._log_call(mod, func, result, diff, involved, end)
-        return {
-            "ok": True, "module": mod.id, "functionality": func.name,
-            "params": result.params, "started_s": start, "finished_s": end,
-            "duration_s": result.duration_s, "status": self.status(mod.id),
-            "events": [event.to_dict()], "replayed": False,
-        }
+            body = {
+                "ok": True, "module": mod.id, "functionality": func.name,
+                "params": result.params, "started_s": start, "finished_s": end,
+                "duration_s": result.duration_s, "status": self.status(mod.id),
+                "events": [event.to_dict()], "replayed": False,
+            }
+            keys, forget = self._remember(key, fingerprint, body)
+            self._persist(keys, forget)
+        return body
 
     # --- distributed: peers ------------------------------------------------------------
 
@@ -500,6 +512,7 @@ class SimulatedPlant:
                         + (f" ({moved[0]} -> {moved[1]})." if moved else "."),
                 data={"moved_from": moved[0] if moved else None,
                       "moved_to": moved[1] if moved else None, "caller": request.caller})
+            self._persist()
         return self.status(module_id)
 
     def _check_handover(self, mod: ModuleSpec, request: HandoverRequest) -> None:
@@ -575,6 +588,7 @@ class SimulatedPlant:
             time_s=end, module=mod.id, kind="fault", component=self._component(mod, func),
             functionality=func.name, params=result.params, workpieces=involved,
             message=fault_message(mod, func, result.params, reason), data=data)
+        self._persist()
         raise FaultError(f"{mod.id}.{func.name}: {reason}", retryable=retryable,
                          state=self._module_state(mod.id), cause=fault.cause,
                          retry_after_s=retry_after,
@@ -604,7 +618,60 @@ class SimulatedPlant:
             new.check_invariant()
             self.state = new
             self._version += 1
+            self._persist()
         return reason, found
+
+    # --- the journal (a plant that survives kill -9) --------------------------------------
+
+    def _open_journal(self, journal: PlantJournal) -> None:
+        """Go on from the journal's plant, or write this fresh one into it."""
+        digest = description_digest(self._initial_description)
+        snap = journal.load(digest)
+        if snap is None:
+            self._persist(reset=True)
+            return
+        self.description = PlantDescription.model_validate(snap.description)
+        state = PlantState.from_dict(snap.state)
+        state.check_invariant()
+        self.state = state
+        self.clock.restore(snap.clock)
+        ready = snap.clock.get("ready_at")
+        self._ready_at = {str(k): float(v) for k, v in ready.items()} \
+            if isinstance(ready, dict) else {}
+        self.events.restore([Event.from_record(e) for e in snap.events], snap.base_seq)
+        self._idempotent = {k: (f, b) for k, f, b in snap.keys}
+        self.restored = True
+        self.events.append(time_s=self.clock.now(), module=None, kind="info",
+                           message=f"The plant {self.description.name} went on from its "
+                                   f"state file after a restart.")
+        self._persist()
+
+    def _persist(self, keys: list[tuple[str, str, dict[str, Any]]] | None = None,
+                 forget: list[str] | None = None, reset: bool = False) -> None:
+        """A commit point (called where the state changed, inside the state lock)."""
+        if self.journal is None:
+            return
+        clock = {**self.clock.to_dict(), "ready_at": dict(self._ready_at)}
+        since = self.events.base if reset else self.journal.last_seq
+        self.journal.save(
+            state=self.state.to_dict(), clock=clock,
+            events=[e.to_record() for e in self.events.since(since)], keys=keys or [],
+            forget=forget or [], base_seq=self.events.base if reset else None,
+            description=self.description if reset else None,
+            digest=description_digest(self._initial_description) if reset else None)
+
+    def _remember(self, key: str | None, fingerprint: str, body: dict[str, Any]
+                  ) -> tuple[list[tuple[str, str, dict[str, Any]]], list[str]]:
+        """Store a successful call's answer under its key; the oldest are forgotten."""
+        if key is None:
+            return [], []
+        self._idempotent[key] = (fingerprint, body)
+        forget = []
+        while len(self._idempotent) > _IDEMPOTENCY_KEYS_KEPT:
+            old = next(iter(self._idempotent))
+            self._idempotent.pop(old)
+            forget.append(old)
+        return [(key, fingerprint, body)], forget
 
     # --- helpers -----------------------------------------------------------------------
 
