@@ -2,8 +2,8 @@
 
 Measures, in one run:
 
-1. **per-order wall time**, one order at a time, on the reference plant and on a generated
-   50-module plant (the loop must not grow with the plant);
+1. **per-order wall time**, one order after another on one stock, on the reference plant
+   and on a generated 50-module plant (the loop must not grow with the plant);
 2. the **raw loopback HTTP time** of the functionality calls those orders made, replayed
    straight to the plant on a fresh stock with the same HTTP client: the floor the MES's
    per-order time is compared with;
@@ -55,28 +55,32 @@ async def _order(mes: httpx.AsyncClient, task: str) -> dict[str, Any]:
     return dict(detail)
 
 
-async def _sequential(stack: Stack, n: int) -> tuple[list[float], list[float], int]:
-    """Per-order wall times, and the raw HTTP time of each order's calls replayed."""
+async def _sequential(stack: Stack, n: int, rounds: int) -> tuple[list[float], list[float],
+                                                                  int]:
+    """Per-order wall times of ``n`` orders one after another on one stock (it holds 3 raw
+    pieces per material), and per round the raw HTTP time per order of all their calls
+    replayed in the same order on the same fresh stock; ``rounds`` times."""
     assert stack.urls is not None
     walls, raws, calls = [], [], 0
     async with httpx.AsyncClient(base_url=stack.urls.mes_url, timeout=120) as mes, \
             httpx.AsyncClient(base_url=stack.urls.control_url, timeout=120) as plant:
-        for i in range(n + 1):  # the first one warms up (imports, connections)
+        await plant.post("/admin/reset")
+        await _order(mes, TASKS[0])  # warm up (imports, connections, the mirror)
+        for _ in range(rounds):
+            done: list[dict[str, Any]] = []
+            await plant.post("/admin/reset")
+            for i in range(n):
+                t0 = time.perf_counter()
+                detail = await _order(mes, TASKS[i % len(TASKS)])
+                walls.append(time.perf_counter() - t0)
+                done += [c for c in detail["calls"] if c["state"] == "done"]
             await plant.post("/admin/reset")
             t0 = time.perf_counter()
-            detail = await _order(mes, TASKS[i % len(TASKS)])
-            wall = time.perf_counter() - t0
-            done = [c for c in detail["calls"] if c["state"] == "done"]
-            await plant.post("/admin/reset")
-            t0 = time.perf_counter()
-            for c in done:  # the same calls, straight to the plant (the floor)
+            for c in done:  # the same calls straight to the plant: the floor
                 r = await plant.post(c["url"], json=c["params"])
                 r.raise_for_status()
-            raw = time.perf_counter() - t0
-            if i:
-                walls.append(wall)
-                raws.append(raw)
-                calls += len(done)
+            raws.append((time.perf_counter() - t0) / n)
+            calls += len(done)
     return walls, raws, calls
 
 
@@ -110,7 +114,9 @@ def _generated(tmp: Path) -> Path:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--orders", type=int, default=30, help="orders per concurrency level")
-    ap.add_argument("--sequential", type=int, default=10, help="orders for the per-order time")
+    ap.add_argument("--sequential", type=int, default=10,
+                    help="orders for the per-order time (at most 12: one stock)")
+    ap.add_argument("--rounds", type=int, default=3, help="series of --sequential orders")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     result: dict[str, Any] = {"mode": "instant, whole stack over loopback HTTP, planner "
@@ -118,18 +124,20 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for name, plant in (("reference", None), ("generated_50", _generated(Path(tmp)))):
             with Stack(plant=plant, time_scale="instant") as stack:
-                walls, raws, calls = asyncio.run(_sequential(stack, args.sequential))
+                walls, raws, calls = asyncio.run(_sequential(stack, args.sequential,
+                                                             args.rounds))
                 entry: dict[str, Any] = {
                     "modules": len(stack.description.modules),
                     "per_order": _stats(walls), "raw_http_of_its_calls": _stats(raws),
                     "calls_per_order": round(calls / len(walls), 1),
-                    "ratio_to_raw": round(statistics.mean(walls) / statistics.mean(raws), 2)}
+                    "ratio_to_raw": round(statistics.median(walls) / statistics.median(raws),
+                                          2)}
                 if name == "reference":
                     entry["throughput"] = [asyncio.run(_concurrent(stack, args.orders, c))
                                            for c in (1, 5, 10)]
                 result[name] = entry
     ref, big = result["reference"]["per_order"], result["generated_50"]["per_order"]
-    result["generated_50_vs_reference"] = round(big["mean_ms"] / ref["mean_ms"], 2)
+    result["generated_50_vs_reference"] = round(big["median_ms"] / ref["median_ms"], 2)
     if args.json:
         print(json.dumps(result, indent=2))
         return

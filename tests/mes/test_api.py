@@ -106,7 +106,7 @@ def test_an_unreachable_plant_is_a_502_and_leaves_no_order(tmp_path: Path) -> No
         resp = client.post("/storage_1/skills/S1", json={"workpiece": "wp-alu-2"})
         assert resp.status_code == 502, resp.text
         assert resp.json()["error"]["type"] == "plant"
-        assert "live status" in resp.json()["error"]["message"]
+        assert "cannot read" in resp.json()["error"]["message"]  # its events or status
         assert client.get("/orders").json() == []
     mes.store.close()
 

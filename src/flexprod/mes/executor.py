@@ -43,14 +43,20 @@ from flexprod.errors import (
 )
 from flexprod.mes.agents import OrderAgents
 from flexprod.mes.locks import AdmissionGate, ModuleLocks, Route, route_of
-from flexprod.mes.observe import effect_problems, product_problems, touched_modules
+from flexprod.mes.mirror import PlantMirror
+from flexprod.mes.observe import (
+    effect_problems,
+    observed_modules,
+    product_problems,
+    touched_modules,
+)
 from flexprod.mes.plant_client import CallOutcome, PlantClient
 from flexprod.mes.recovery import NO_REPLAN, Recovery, StepFailure, choose_recovery, modules_down
 from flexprod.mes.store import ACTIVE_STATES, TERMINAL_STATES, OrderStore
 from flexprod.model.order import Order, ProductOrder, check_order, order_text
 from flexprod.model.recovery import cause_of
 from flexprod.model.semantics import apply_call, handover_ready
-from flexprod.model.skills import applied_parameters
+from flexprod.model.skills import applied_parameters, is_mover
 from flexprod.model.state import PlantState
 from flexprod.twin.view import TwinPlant, state_from_statuses
 
@@ -161,6 +167,7 @@ class Mes:
         self.agents = agents
         self.config = config or MesConfig()
         self.plant = PlantClient(twin, http, timeout_s=self.config.call_timeout_s)
+        self.mirror = PlantMirror(self.plant)
         self.locks = ModuleLocks()
         self.gate = AdmissionGate()
         self._tasks: dict[int, asyncio.Task[None]] = {}
@@ -343,7 +350,7 @@ class Mes:
                            f"(skills: {', '.join(s.id for s in mod.skills)})")
         step = SkillStep(skill=skill, module=module, params=params,
                          explanation=f"skill service call {skill} on {module}")
-        state = await self.plant.live_state()  # before the order exists: it may fail
+        state = await self.mirror.state()  # before the order exists: it may fail
         wp = workpiece_of(self.twin.description, state, step)
         order_id = self.store.create_order(f"skill {skill} on {module}", kind="skill")
         row = step.model_dump(mode="json")
@@ -492,7 +499,7 @@ class Mes:
         assert self._planning is not None
         order = self.store.order(order_id)
         async with self._planning:
-            live = await self.plant.live_state()
+            live = await self.mirror.state()
             claimed = self.store.claimed_workpieces(exclude_order=order_id)
             requested = order["requested_workpiece"]
             if requested is not None and (requested in claimed
@@ -692,9 +699,8 @@ class Mes:
             self.store.set_step(order_id, idx, "failed", reason=str(held))
         wp = self._step_workpiece(order_id, idx)
         try:
-            bodies = await self.plant.statuses()
-            live = state_from_statuses(bodies)
-            live.check_invariant()
+            live = await self.mirror.state()
+            bodies = await self.mirror.bodies(sync=False)
         except FlexprodError as exc:
             await self._alert(order_id, failure.cause, f"{held}; the plant could not be read "
                               f"for a recovery: {exc}")
@@ -764,7 +770,7 @@ class Mes:
             [order["workpiece"], *[seg.get("workpiece") for seg in _segments(order)]]) if p]
         places: dict[str, str] = {}
         with contextlib.suppress(FlexprodError):
-            live = await self.plant.live_state()
+            live = await self.mirror.state()
             for wp in pieces:
                 ref = live.location(wp)
                 places[wp] = "an unknown place" if ref is None else (
@@ -807,7 +813,7 @@ class Mes:
         if wp is None:
             return None
         try:
-            state = seen if seen is not None else await self.plant.live_state()
+            state = seen if seen is not None else await self.mirror.state()
         except ExecutionError:
             last = self.store.location(wp)
             return None if last is None else _place_text(last["module"], last["place"])
@@ -876,8 +882,7 @@ class Mes:
         wp = self._step_workpiece(order_id, idx)
         if wp is None:
             return None
-        seen = await self._observed(order_id, idx, round_,
-                                    touched_modules(self.twin.description, step))
+        seen = await self._observed(observed_modules(self.twin.description, step))
         problems = effect_problems(self.twin.description, step, wp, seen,
                                    self._call_events(order_id, idx, round_))
         if not problems:
@@ -887,24 +892,12 @@ class Mes:
                    f"{step.module}): the calls were answered, but {'; '.join(problems)}.")
         return StepFailure(text, "effect_missing", step.module)
 
-    async def _observed(self, order_id: int, idx: int, round_: int | None,
-                        modules: list[str]) -> PlantState:
-        """The state of ``modules`` after step ``idx``: the status the step module's last
-        answer carries (taken inside the plant at the call's end), the others read (a call
-        on another module, a recovery's release, may be stale by then)."""
-        bodies: dict[str, dict[str, Any]] = {}
-        calls = self.store.calls(order_id, idx)
-        last = calls[-1]["module"] if calls else None
-        for call in calls:
-            status = (call.get("result") or {}).get("status") if call["state"] == "done" \
-                else None
-            if (round_ is None or call["round"] == round_) and isinstance(status, dict) \
-                    and status.get("module") in modules and call["module"] == last:
-                bodies[str(status["module"])] = status
-        missing = [m for m in modules if m not in bodies]
-        if missing:
-            bodies |= await self.plant.statuses(missing)
-        return state_from_statuses(bodies)
+    async def _observed(self, modules: list[str]) -> PlantState:
+        """The state of ``modules`` after a step: the status the calls' answers carried
+        (taken inside the plant at each call's end) where it is still current, read where a
+        call moved a workpiece from or to the module (see :mod:`flexprod.mes.mirror`; the
+        order holds these modules, so nobody else changed them)."""
+        return state_from_statuses(await self.mirror.bodies(modules, sync=False))
 
     async def _product_missing(self, order_id: int) -> tuple[str | None, PlantState | None]:
         """Observe the product at the end against the order's product line; what differs,
@@ -919,8 +912,7 @@ class Mes:
         if not steps:
             return None, None
         last = self._step_models(steps[-1:])[0]
-        seen = await self._observed(order_id, len(steps) - 1, None,
-                                    touched_modules(self.twin.description, last))
+        seen = await self._observed(observed_modules(self.twin.description, last))
         problems = product_problems(self.twin.description, product, wp, seen,
                                     self._call_events(order_id))
         return "; ".join(problems) or None, seen
@@ -930,7 +922,8 @@ class Mes:
         model = bool(getattr(self.agents, "reads_events", False))
         # the built-in operator plans on the modules the step touches (the order holds
         # them); a model is shown the whole plant and the module's recent events
-        state = await (self.plant.live_state() if model else self._touched_state(step))
+        state = await (self.mirror.state() if model else self._touched_state(order_id, idx,
+                                                                             step))
         self._remember_product(order_id, state)
         try:
             calls, state = await self._release_first(step, state)
@@ -946,7 +939,7 @@ class Mes:
             except AgentError:
                 if model:
                     raise
-                calls, state = await self._release_first(step, await self.plant.live_state())
+                calls, state = await self._release_first(step, await self.mirror.state())
                 plan = await self._agent(self.agents.plan_skill, step, self.twin, state, events)
         except AgentError as exc:
             why = str(exc)
@@ -971,10 +964,16 @@ class Mes:
                    f"call{plural}: {names}.",
                    {"round": round_, "backend": plan.backend})
 
-    async def _touched_state(self, step: SkillStep) -> PlantState:
-        """The live state of the modules the step touches (read concurrently)."""
-        return state_from_statuses(await self.plant.statuses(
-            touched_modules(self.twin.description, step)))
+    async def _touched_state(self, order_id: int, idx: int, step: SkillStep) -> PlantState:
+        """The live state of the modules the step touches. A station step after the first
+        of its segment works on a module the order has held since it last observed it, so
+        the mirror is current; a transport takes the robot (others may have used it) and a
+        first step enters its module: the plant's events are read first."""
+        mod = self.twin.description.module(step.module)
+        held = idx > _segment_start(self.store.order(order_id)) and mod is not None and \
+            not is_mover(mod)
+        return await self.mirror.state(touched_modules(self.twin.description, step),
+                                       sync=not held)
 
     async def _release_first(self, step: SkillStep, state: PlantState
                              ) -> tuple[list[dict[str, Any]], PlantState]:
@@ -1061,6 +1060,10 @@ class Mes:
             self.store.mark_sent(call["id"])
         outcome = await self.plant.call(call["url"], call.get("params") or {},
                                         call["idempotency_key"])
+        if outcome.ok:
+            self.mirror.note_answer(outcome.body)
+        else:  # a refused call changes nothing, but a fault may (a defect): read it again
+            self.mirror.forget([call["module"]])
         if outcome.ok:
             self.store.record_result(call["id"], ok=True, http_status=outcome.http_status,
                                      result=outcome.body)

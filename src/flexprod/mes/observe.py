@@ -20,7 +20,7 @@ from flexprod.model.order import ProductOrder, resolve_destination
 from flexprod.model.skills import applied_parameters, same_value, step_done
 from flexprod.model.state import OUTSIDE, PlantState
 
-__all__ = ["effect_problems", "product_problems", "touched_modules"]
+__all__ = ["effect_problems", "observed_modules", "product_problems", "touched_modules"]
 
 
 def touched_modules(plant: PlantDescription, step: SkillStep) -> list[str]:
@@ -30,6 +30,19 @@ def touched_modules(plant: PlantDescription, step: SkillStep) -> list[str]:
         if isinstance(value, str) and plant.module(value) is not None and value not in out:
             out.append(value)
     return out
+
+
+def observed_modules(plant: PlantDescription, step: SkillStep) -> list[str]:
+    """The modules whose status shows a step's goal: its module and, for a transport, the
+    destination (the workpiece there has left its source, the plant keeps it in one place);
+    a shipped workpiece is seen gone from its source and the robot."""
+    mod = plant.module(step.module)
+    skill = mod.skill(step.skill) if mod else None
+    if skill is not None and skill.kind == "transport":
+        dest = step.params.get("to")
+        return [step.module] + ([str(dest)] if isinstance(dest, str) and dest != step.module
+                                and plant.module(dest) is not None else [])
+    return touched_modules(plant, step)
 
 
 def _applied(plant: PlantDescription, step: SkillStep, wp_id: str,

@@ -96,6 +96,22 @@ class PlantClient:
             raise ExecutionError(f"the status of {module} at {url} is not a JSON object")
         return body
 
+    async def events_since(self, seq: int) -> list[dict[str, Any]]:
+        """The plant's events after ``seq`` (JSON records), from the twin's events service."""
+        url = self.twin.events_url
+        if url is None:
+            raise ExecutionError("the digital twin holds no events service")
+        self._guard(url)
+        try:
+            resp = await self._client.get(url, params={"since": seq}, timeout=self.timeout_s)
+            resp.raise_for_status()
+            body = resp.json()
+        except (httpx.HTTPError, ValueError) as exc:
+            raise ExecutionError(f"cannot read the plant's events at {url}: {exc!r}") from exc
+        if not isinstance(body, list):
+            raise ExecutionError(f"the events at {url} are not a JSON list")
+        return [e for e in body if isinstance(e, dict)]
+
     async def recent_events(self, module: str, last: int = 8) -> list[str]:
         """The module's last events in the paper's log form (what an LLM operator is shown
         to react to the unexpected); empty if the twin holds no events service."""
