@@ -380,9 +380,13 @@ class Mes:
                           explanation=r.get("explanation") or "") for r in rows]
 
     async def _agent(self, fn: Callable[..., Any], *args: Any) -> Any:
-        """Run an agent (maybe a slow LLM) in a thread, one at a time."""
+        """Run an agent, one at a time: a model (which waits on its server) in a thread;
+        the built-in search, a few milliseconds of Python, right here (a thread would only
+        add the hand-over of the interpreter lock to every step)."""
         assert self._agent_lock is not None
         async with self._agent_lock:
+            if not getattr(self.agents, "reads_events", True):
+                return fn(*args)
             return await asyncio.to_thread(fn, *args)
 
     async def _run_order(self, order_id: int) -> None:
@@ -853,9 +857,10 @@ class Mes:
             if failure is None:
                 failure = await self._effect_missing(order_id, idx, step, round_)
             if failure is None:
-                self.store.set_step(order_id, idx, "done", rounds=round_)
-                self._emit(order_id, "mes", "step",
-                           f"Step {idx + 1} ({step.skill} on {step.module}) done.")
+                with self.store.batch("end a step"):
+                    self.store.set_step(order_id, idx, "done", rounds=round_)
+                    self._emit(order_id, "mes", "step",
+                               f"Step {idx + 1} ({step.skill} on {step.module}) done.")
                 return
             if round_ > self.config.replans or failure.cause in NO_REPLAN:
                 raise _Held(f"step {idx + 1} ({step.skill} on {step.module}) failed: "
@@ -955,14 +960,15 @@ class Mes:
             calls.append({"module": step.module, "functionality": call.action,
                           "url": call.url, "params": call.params,
                           "description": call.description})
-        self.store.add_calls(order_id, idx, round_, calls)
-        self.store.set_step(order_id, idx, "running", rounds=round_)
         names = ", ".join(c["functionality"] for c in calls) or "nothing to do"
         plural = "" if len(calls) == 1 else "s"
-        self._emit(order_id, f"operator:{step.module}", "plan",
-                   f"Operator agent of {step.module} planned {step.skill} as {len(calls)} "
-                   f"call{plural}: {names}.",
-                   {"round": round_, "backend": plan.backend})
+        with self.store.batch("store an operator plan"):
+            self.store.add_calls(order_id, idx, round_, calls)
+            self.store.set_step(order_id, idx, "running", rounds=round_)
+            self._emit(order_id, f"operator:{step.module}", "plan",
+                       f"Operator agent of {step.module} planned {step.skill} as "
+                       f"{len(calls)} call{plural}: {names}.",
+                       {"round": round_, "backend": plan.backend})
 
     async def _touched_state(self, order_id: int, idx: int, step: SkillStep) -> PlantState:
         """The live state of the modules the step touches. A station step after the first
@@ -1065,9 +1071,10 @@ class Mes:
         else:  # a refused call changes nothing, but a fault may (a defect): read it again
             self.mirror.forget([call["module"]])
         if outcome.ok:
-            self.store.record_result(call["id"], ok=True, http_status=outcome.http_status,
-                                     result=outcome.body)
-            self._record_call_effects(order_id, call, outcome.body)
+            with self.store.batch("record a call's answer"):
+                self.store.record_result(call["id"], ok=True, http_status=outcome.http_status,
+                                         result=outcome.body)
+                self._record_call_effects(order_id, call, outcome.body)
         return outcome
 
     def _record_call_effects(self, order_id: int, call: dict[str, Any], body: Any) -> None:

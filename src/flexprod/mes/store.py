@@ -217,6 +217,7 @@ class OrderStore:
     def __init__(self, path: str | Path) -> None:
         self.path = str(path)
         self._lock = threading.RLock()
+        self._depth = 0  # nesting of _tx (a batch holds one transaction)
         with self._translate("open"):
             if self.path != ":memory:":
                 Path(self.path).parent.mkdir(parents=True, exist_ok=True)
@@ -241,15 +242,33 @@ class OrderStore:
 
     @contextlib.contextmanager
     def _tx(self, what: str) -> Iterator[sqlite3.Connection]:
-        """One write transaction (BEGIN IMMEDIATE … COMMIT, rolled back on any error)."""
+        """One write transaction (BEGIN IMMEDIATE … COMMIT, rolled back on any error); inside
+        :meth:`batch` it is part of the batch's transaction."""
         with self._lock, self._translate(what):
+            if self._depth:
+                self._depth += 1
+                try:
+                    yield self._conn
+                finally:
+                    self._depth -= 1
+                return
             self._conn.execute("BEGIN IMMEDIATE")
+            self._depth = 1
             try:
                 yield self._conn
             except BaseException:
                 self._conn.execute("ROLLBACK")
                 raise
+            finally:
+                self._depth = 0
             self._conn.execute("COMMIT")
+
+    @contextlib.contextmanager
+    def batch(self, what: str = "a batch of writes") -> Iterator[None]:
+        """Several writes in one transaction: all of them or none (a call's answer, its
+        events and the workpiece's new place are committed together)."""
+        with self._tx(what):
+            yield
 
     def _query(self, sql: str, args: tuple[Any, ...] = ()) -> list[sqlite3.Row]:
         with self._lock, self._translate("a query"):

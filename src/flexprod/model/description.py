@@ -252,6 +252,10 @@ class WorkpieceSpec(WorkpieceBase):
     location: Location
 
 
+#: module lists -> their index by id (holding the list keeps its id unique while cached)
+_MODULE_INDEX: dict[int, tuple[list[ModuleSpec], dict[str, ModuleSpec]]] = {}
+
+
 class PlantDescription(_Strict):
     id: str = Field(pattern=r"^[a-z][a-z0-9_]*$")
     name: str
@@ -266,7 +270,16 @@ class PlantDescription(_Strict):
     recovery: RecoveryPolicy = Field(default_factory=RecoveryPolicy)
 
     def module(self, module_id: str) -> ModuleSpec | None:
-        return next((m for m in self.modules if m.id == module_id), None)
+        """The module by id (indexed once per module list: every layer asks this for every
+        call; the index lives outside the model, so that equality stays the fields')."""
+        key = id(self.modules)
+        hit = _MODULE_INDEX.get(key)
+        if hit is None or hit[0] is not self.modules:
+            hit = (self.modules, {m.id: m for m in self.modules})
+            _MODULE_INDEX[key] = hit
+            while len(_MODULE_INDEX) > 256:
+                _MODULE_INDEX.pop(next(iter(_MODULE_INDEX)))
+        return hit[1].get(module_id)
 
     def skill(self, skill_id: str) -> tuple[ModuleSpec, SkillSpec] | None:
         """The first module offering the skill, with the skill."""

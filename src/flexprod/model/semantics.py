@@ -305,22 +305,30 @@ def apply_call(plant: PlantDescription, state: PlantState, module_id: str, name:
     return CallResult(new, clean, call_duration(plant, state, module_id, func, clean))
 
 
+class _WorkpieceScope:
+    """What a skill-level precondition may read: the workpiece and the step's parameters."""
+
+    def __init__(self, wp: WorkpieceState | None, params: dict[str, Any] | None) -> None:
+        self.wp, self.params = wp, params
+
+    def lookup(self, name: str) -> Any:
+        if name == "wp":
+            return self.wp
+        if self.params and name in self.params:
+            return self.params[name]
+        raise KeyError(name)
+
+    def call(self, name: str, args: list[Any]) -> Any:
+        if name == "len":
+            return len(args[0]) if args[0] is not None else 0
+        raise ExpressionError(f"{name}() cannot be used in a skill precondition")
+
+
 def skill_applicable(skill: SkillSpec, wp: WorkpieceState | None,
                      params: dict[str, Any] | None = None) -> list[str]:
     """The skill-level preconditions on the workpiece that fail ([] if all hold)."""
-
-    class _Wp:
-        def lookup(self, name: str) -> Any:
-            if name == "wp":
-                return wp
-            if params and name in params:
-                return params[name]
-            raise KeyError(name)
-
-        def call(self, name: str, args: list[Any]) -> Any:
-            if name == "len":
-                return len(args[0]) if args[0] is not None else 0
-            raise ExpressionError(f"{name}() cannot be used in a skill precondition")
-
+    if not skill.preconditions:
+        return []
+    scope = _WorkpieceScope(wp, params)
     return [cl.text or cl.expr for cl in skill.preconditions
-            if not parse_condition(cl.expr).holds(_Wp())]
+            if not parse_condition(cl.expr).holds(scope)]

@@ -44,10 +44,17 @@ class TwinPlant:
 
     @property
     def allowed_urls(self) -> frozenset[str]:
-        """Every URL the MES may reach: the twin's functionality, status and events URLs."""
-        events = frozenset({self.events_url}) if self.events_url else frozenset()
-        return frozenset(self.functionality_urls.values()) | \
-            frozenset(self.status_urls.values()) | events
+        """Every URL the MES may reach: the twin's functionality, status and events URLs
+        (built once per content: it is asked before every request)."""
+        key = (id(self.functionality_urls), len(self.functionality_urls),
+               id(self.status_urls), len(self.status_urls), self.events_url)
+        cached = self.__dict__.get("_allowed")
+        if cached is None or cached[0] != key:
+            events = frozenset({self.events_url}) if self.events_url else frozenset()
+            urls = frozenset(self.functionality_urls.values()) | \
+                frozenset(self.status_urls.values()) | events
+            self.__dict__["_allowed"] = cached = (key, urls)
+        return cached[1]
 
 
 def twin_from_description(description: PlantDescription, control_url: str) -> TwinPlant:
