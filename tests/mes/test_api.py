@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -16,14 +17,18 @@ from flexprod.mes.api import create_mes_app
 from flexprod.mes.executor import Mes
 from flexprod.mes.store import OrderStore
 from flexprod.model import load_description
+from flexprod.model.description import PlantDescription
+from flexprod.model.recovery import RecoveryPolicy
+from flexprod.plant.faults import FaultSpec
 from flexprod.plant.service import create_control_app
 from flexprod.plant.simulator import SimulatedPlant
 from flexprod.twin.view import twin_from_description
 
 
-@pytest.fixture
-def api(tmp_path: Path) -> Iterator[tuple[TestClient, SimulatedPlant]]:
-    desc = load_description()
+@contextlib.contextmanager
+def _served(tmp_path: Path, desc: PlantDescription) -> Iterator[tuple[TestClient,
+                                                                      SimulatedPlant]]:
+    """The MES API on a simulated plant of ``desc`` (in process)."""
     sim = SimulatedPlant(desc)
     http = httpx.AsyncClient(transport=httpx.ASGITransport(app=create_control_app(sim)),
                              base_url=CONTROL)
@@ -32,6 +37,12 @@ def api(tmp_path: Path) -> Iterator[tuple[TestClient, SimulatedPlant]]:
     with TestClient(create_mes_app(mes)) as client:
         yield client, sim
     mes.store.close()
+
+
+@pytest.fixture
+def api(tmp_path: Path) -> Iterator[tuple[TestClient, SimulatedPlant]]:
+    with _served(tmp_path, load_description()) as served:
+        yield served
 
 
 def _until_done(client: TestClient, order_id: int) -> dict[str, Any]:
@@ -126,3 +137,36 @@ def test_a_skill_call_interrupted_before_its_step_was_stored_fails_on_resume(
 
     run(main())
     assert agents.manager_calls == 0  # never planned as if it were a task
+
+
+def test_a_held_order_is_cancelled_over_http_with_its_piece_back(tmp_path: Path) -> None:
+    """Issue 10's reproduction: a held order could not be cancelled (409)."""
+    # a plant whose policy holds an order at an offline module (no recovery)
+    desc = load_description().model_copy(update={"recovery": RecoveryPolicy.model_validate(
+        {"on": {"offline": ["hold"]}})})
+    with _served(tmp_path, desc) as (client, sim):
+        sim.inject_fault(FaultSpec(module="cnc_1", mode="offline"))
+        order = client.post("/orders", json={"task": "produce a steel sheet with a hole"}
+                            ).json()
+        held = client.get(f"/orders/{order['id']}", params={"wait_s": 30}).json()
+        assert held["state"] == "held", held["reason"]
+        assert held["reason"].endswith("wp-steel-1 is at cnc_1/port")
+        sim.remove_fault()
+        resp = client.post(f"/orders/{order['id']}/cancel")
+        assert resp.status_code == 200, resp.text
+        ended = client.get(f"/orders/{order['id']}", params={"wait_s": 30}).json()
+        assert ended["state"] == "cancelled" and "brought back to storage" in ended["reason"]
+        assert sim.state.location("wp-steel-1").module == "storage_1"
+        # only a held order can be recovered
+        again = client.post(f"/orders/{order['id']}/recover")
+        assert again.status_code == 409 and "only a held order" in again.text
+
+
+def test_the_long_poll_answers_when_the_order_ends(api: tuple[TestClient, SimulatedPlant]
+                                                   ) -> None:
+    client, _ = api
+    order = client.post("/orders", json={"task": "produce a steel sheet with a hole"}).json()
+    body = client.get(f"/orders/{order['id']}", params={"wait_s": 30}).json()
+    assert body["state"] == "done"
+    assert client.get("/orders/999", params={"wait_s": 1}).status_code == 404
+    assert client.get(f"/orders/{order['id']}", params={"wait_s": 0}).status_code == 422

@@ -284,3 +284,70 @@ def test_an_operator_is_shown_the_modules_recent_events(tmp_path: Path) -> None:
                                      h.plant.state, replans[1])
             assert "Recent events of the module:\n[cnc_1]" in prompt
     run(go())
+
+
+def test_a_held_module_is_planned_around_when_the_plant_has_another(tmp_path: Path) -> None:
+    """Held never jams: with a second CNC, a later order is planned on it instead of
+    waiting for the held piece in the first."""
+    desc = _redundant().model_copy(update={"recovery": RecoveryPolicy.model_validate(
+        {"on": {"fault": ["hold"]}})})
+
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", description=desc,
+                           agents=make_agents("planner")) as h:
+            first = await _order(h, "produce a steel sheet with a hole", {
+                "module": "cnc_1", "functionality": "drill", "mode": "always"})
+            assert first["state"] == "held" and "cnc_1/port" in first["reason"]
+            await h.http.delete("/faults")
+            second = await _order(h, "drill a hole into an aluminium sheet")
+            assert second["state"] == "done", second["reason"]
+            assert "waiting" not in _kinds(second)
+            assert {c["module"] for c in _calls(second, "drill")} == {"cnc_2"}
+    run(go())
+
+
+class _Counting(httpx.AsyncBaseTransport):
+    def __init__(self, inner: httpx.AsyncBaseTransport) -> None:
+        self.inner, self.reads = inner, 0
+
+    async def handle_async_request(self, request: httpx.Request) -> httpx.Response:
+        if request.method == "GET" and request.url.path.endswith("/status"):
+            self.reads += 1
+        return await self.inner.handle_async_request(request)
+
+
+def _status_reads(tmp_path: Path, desc: PlantDescription) -> list[int]:
+    async def go() -> list[int]:
+        sim = SimulatedPlant(desc)
+        counting = _Counting(httpx.ASGITransport(app=create_control_app(sim)))
+        http = httpx.AsyncClient(transport=counting, base_url=CONTROL)
+        store = OrderStore(tmp_path / f"{desc.id}.db")
+        mes = Mes(store, twin_from_description(desc, CONTROL), make_agents("planner"),
+                  http=http)
+        await mes.start()
+        reads = []
+        try:
+            for task in ("produce a steel sheet with a hole",
+                         "produce a steel nameplate and there should be a painted logo"):
+                before = counting.reads
+                detail = await mes.wait((await mes.submit(task))["id"], timeout_s=60)
+                assert detail["state"] == "done", detail["reason"]
+                reads.append(counting.reads - before)
+        finally:
+            await mes.close()
+            await http.aclose()
+            store.close()
+        return reads
+    return run(go())
+
+
+def test_status_reads_do_not_grow_with_the_plant(tmp_path: Path) -> None:
+    """Issue 10 part 7: an order read every module at every step (66 status reads on the
+    reference plant, 93% of a 50-module order's time). Now it reads what changed."""
+    from flexprod.model.generate import generate_plant
+
+    small = _status_reads(tmp_path, load_description())
+    big = _status_reads(tmp_path, generate_plant())
+    assert small[1] <= 6  # a transport's destination, once per transport
+    assert big[1] <= small[1] + 1
+    assert big[0] >= 50  # the first order sees the whole plant once

@@ -169,3 +169,15 @@ def test_id_shorts_and_base64url() -> None:
         assert "=" not in encoded and "+" not in encoded and "/" not in encoded
         assert b64url_decode(encoded) == ident
         assert b64url_decode(encoded + "=" * (-len(encoded) % 4)) == ident  # padded too
+
+
+def test_the_recovery_policies_are_data_in_the_twin(plant: PlantDescription) -> None:
+    """Issue 10: the MES reads its recovery policies from the twin, not from the file."""
+    from flexprod.model.recovery import RecoveryPolicy
+
+    policy = RecoveryPolicy.model_validate({"max_recoveries": 1, "backoff": {"tries": 2},
+                                            "on": {"broken_tool": ["hold"]}})
+    twin = assert_round_trip(plant.model_copy(update={"recovery": policy}))
+    assert twin.description.recovery == policy
+    assert twin.description.recovery.actions("broken_tool") == ["hold"]
+    assert twin.description.recovery.actions("quality_defect")[0] == "rework"  # a default

@@ -168,8 +168,13 @@ def follow_order(mes_url: str, task: str | None, workpiece: str | None, *, quiet
                         show(f"  ✓ {ev['message']}", "green")
                     elif ev["kind"] == "step_start":
                         show(f"▶ {ev['message']}", "bold")
-                    elif ev["kind"] in ("call_failed", "replan", "retry", "resend"):
+                    elif ev["kind"] in ("call_failed", "replan", "retry", "resend",
+                                        "effect_missing"):
                         show(f"  ! {ev['message']}", "yellow")
+                    elif ev["kind"] in ("recovery", "recover"):
+                        show(f"↻ {ev['message']}", "bold magenta")
+                    elif ev["kind"] == "alert":
+                        show(f"⚠ {ev['message']}", "bold red")
                     elif ev["kind"] == "plan":
                         show(f"  {ev['message']}", "cyan")
                     else:

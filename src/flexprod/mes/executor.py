@@ -784,6 +784,7 @@ class Mes:
         self._emit(order_id, "mes", "alert", f"Order {order_id} needs attention ({cause}): "
                    f"{reason}" + (f"; {where}" if where else "") + ".",
                    {"cause": cause, "workpieces": places})
+        self.store.cancel_pending_steps(order_id)  # a restart must not run them
         self._finish(order_id, "held", reason + (f"; {where}" if where else ""))
 
     async def _stop(self, order_id: int, idx: int, state: str, reason: str) -> None:

@@ -235,27 +235,30 @@ class ModuleLocks:
             cond.notify_all()
 
     async def reroute(self, order_id: int, route: Route, timeout_s: float) -> bool:
-        """Follow a recovery plan from where the workpiece is (``route.visits[0]``): keep that
-        module, give every other token back, and wait (at most ``timeout_s``) until the new
-        route leaves the plant safe; ``False`` if it did not (the order must stop)."""
+        """Follow a recovery plan from where the workpiece is (``route.visits[0]``): give
+        every other token back, then wait (at most ``timeout_s``) until that module is free
+        or ours and the new route leaves the plant safe, and take it; ``False`` if that did
+        not happen (the order must stop)."""
         here = route.visits[0]
         cond = self._cond()
         async with cond:
             for mod in [m for m, o in self.owners.items() if o == order_id and m != here]:
                 del self.owners[mod]
-            self.owners[here] = order_id
             self.positions.pop(order_id, None)
             cond.notify_all()
 
-            def safe() -> bool:
+            def admissible() -> bool:
+                if self.owners.get(here) not in (None, order_id):
+                    return False
                 trial = dict(self.positions)
                 trial[order_id] = (route, 0)
                 return is_safe(trial)
 
             try:
-                await asyncio.wait_for(cond.wait_for(safe), timeout_s)
+                await asyncio.wait_for(cond.wait_for(admissible), timeout_s)
             except TimeoutError:
                 return False
+            self.owners[here] = order_id
             self.positions[order_id] = (route, 0)
             cond.notify_all()
         return True

@@ -408,6 +408,13 @@ class OrderStore:
             db.execute("UPDATE orders SET plan_json = ?, workpiece = COALESCE(?, workpiece), "
                        "updated_at = ? WHERE id = ?", (_dumps(plan), workpiece, now, order_id))
 
+    def cancel_pending_steps(self, order_id: int) -> int:
+        """Steps of a plan that will not run (the order is held): never resumed later."""
+        with self._tx("cancel pending steps") as db:
+            cur = db.execute("UPDATE steps SET state = 'cancelled', finished_at = ? WHERE "
+                             "order_id = ? AND state = 'pending'", (time.time(), order_id))
+            return int(cur.rowcount)
+
     def set_plan_only(self, order_id: int, plan: dict[str, Any]) -> None:
         """Keep the agent's answer of a refused order (its reason and violations)."""
         with self._tx("store a refused plan") as db:
