@@ -183,6 +183,7 @@ class Mes:
         """Resume every unfinished order from the database; returns their ids."""
         self._planning = asyncio.Lock()
         self._agent_lock = asyncio.Lock()
+        self.mirror = PlantMirror(self.plant)  # its lock belongs to this event loop
         self._finished = asyncio.Condition()
         self._started = True
         resumed: list[int] = []

@@ -105,6 +105,11 @@ class PlantMirror:
         if not self._follows_log:
             self._stale = set(self._modules)
             return
+        if not self._as_of:  # nothing observed yet: only where the log stands matters
+            self._stale = set(self._modules)
+            for event in await self.client.events_since(0, last=1):
+                self._seq = max(self._seq, int(event.get("seq") or 0))
+            return
         for event in await self.client.events_since(self._seq):
             seq = int(event.get("seq") or 0)
             module = event.get("module")

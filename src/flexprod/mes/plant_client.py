@@ -96,14 +96,16 @@ class PlantClient:
             raise ExecutionError(f"the status of {module} at {url} is not a JSON object")
         return body
 
-    async def events_since(self, seq: int) -> list[dict[str, Any]]:
-        """The plant's events after ``seq`` (JSON records), from the twin's events service."""
+    async def events_since(self, seq: int, last: int | None = None) -> list[dict[str, Any]]:
+        """The plant's events after ``seq`` (JSON records; only the ``last`` N if given),
+        from the twin's events service."""
         url = self.twin.events_url
         if url is None:
             raise ExecutionError("the digital twin holds no events service")
         self._guard(url)
         try:
-            resp = await self._client.get(url, params={"since": seq}, timeout=self.timeout_s)
+            params: dict[str, int] = {"since": seq} | ({"last": last} if last else {})
+            resp = await self._client.get(url, params=params, timeout=self.timeout_s)
             resp.raise_for_status()
             body = resp.json()
         except (httpx.HTTPError, ValueError) as exc:
