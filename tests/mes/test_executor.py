@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from mes_helpers import harness, run
 
-from flexprod.errors import MesError
+from flexprod.errors import ExecutionError, MesError
 from flexprod.mes.executor import order_summary
 from flexprod.mes.store import OrderStore
 
@@ -171,3 +171,30 @@ def test_a_database_that_cannot_be_created_is_a_mes_error(tmp_path: Path) -> Non
     blocker.write_text("not a folder")
     with pytest.raises(MesError, match="MES database .*open failed"):
         OrderStore(blocker / "mes.db")
+
+
+def test_the_plant_client_posts_only_to_functionality_urls() -> None:
+    """The twin's status and events URLs may be read, never called."""
+    import httpx
+
+    from flexprod.mes.plant_client import PlantClient
+    from flexprod.model import load_description
+    from flexprod.twin.view import twin_from_description
+
+    desc = load_description()
+    twin = twin_from_description(desc, "http://plant.test")
+    sent: list[str] = []
+
+    def handler(request: httpx.Request) -> httpx.Response:
+        sent.append(str(request.url))
+        return httpx.Response(200, json={"ok": True})
+
+    async def main() -> None:
+        client = PlantClient(twin, httpx.AsyncClient(transport=httpx.MockTransport(handler)))
+        for url in (twin.status_urls["cnc_1"], twin.events_url, "http://evil.test/x"):
+            with pytest.raises(ExecutionError, match="holds no functionality"):
+                await client.call(str(url), {}, "k")
+        ok = await client.call(twin.functionality_urls[("cnc_1", "close_door")], {}, "k")
+        assert ok.ok and sent == [twin.functionality_urls[("cnc_1", "close_door")]]
+
+    run(main())

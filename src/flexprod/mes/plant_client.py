@@ -59,7 +59,9 @@ class PlantClient:
     async def call(self, url: str, params: dict[str, Any], idempotency_key: str,
                    timeout_s: float | None = None) -> CallOutcome:
         """POST one functionality with its idempotency key; never raises for HTTP errors."""
-        self._guard(url)
+        if url not in self.twin.call_urls:
+            raise ExecutionError(f"refused to call {url!r}: the digital twin holds no "
+                                 "functionality at that URL")
         try:
             resp = await self._client.post(
                 url, json=params, headers={"Idempotency-Key": idempotency_key},

@@ -7,8 +7,9 @@ The agents and the MES work on a :class:`TwinPlant` only. It is produced by
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 from flexprod.model.description import PlantDescription
 from flexprod.model.state import PlantState, WorkpieceState
@@ -42,19 +43,27 @@ class TwinPlant:
     def url(self, module_id: str, name: str) -> str | None:
         return self.functionality_urls.get((module_id, name))
 
-    @property
-    def allowed_urls(self) -> frozenset[str]:
-        """Every URL the MES may reach: the twin's functionality, status and events URLs
-        (built once per content: it is asked before every request)."""
+    def _cached(self, name: str, build: Callable[[], frozenset[str]]) -> frozenset[str]:
+        """Built once per content: the URL sets are asked before every request."""
         key = (id(self.functionality_urls), len(self.functionality_urls),
                id(self.status_urls), len(self.status_urls), self.events_url)
-        cached = self.__dict__.get("_allowed")
+        cached = self.__dict__.get(name)
         if cached is None or cached[0] != key:
-            events = frozenset({self.events_url}) if self.events_url else frozenset()
-            urls = frozenset(self.functionality_urls.values()) | \
-                frozenset(self.status_urls.values()) | events
-            self.__dict__["_allowed"] = cached = (key, urls)
-        return cached[1]
+            self.__dict__[name] = cached = (key, build())
+        return cast(frozenset[str], cached[1])
+
+    @property
+    def call_urls(self) -> frozenset[str]:
+        """The URLs a functionality may be called at (POST)."""
+        return self._cached("_call_urls", lambda: frozenset(self.functionality_urls.values()))
+
+    @property
+    def allowed_urls(self) -> frozenset[str]:
+        """Every URL the MES may reach: the twin's functionality, status and events URLs."""
+        def build() -> frozenset[str]:
+            events = {self.events_url} if self.events_url else set()
+            return self.call_urls | frozenset(self.status_urls.values()) | frozenset(events)
+        return self._cached("_allowed", build)
 
 
 def twin_from_description(description: PlantDescription, control_url: str) -> TwinPlant:
