@@ -132,19 +132,6 @@ def test_a_broken_tool_is_routed_around_to_the_second_cnc(tmp_path: Path) -> Non
     run(go())
 
 
-def test_an_offline_module_is_routed_around(tmp_path: Path) -> None:
-    async def go() -> None:
-        async with harness(tmp_path / "m.db", description=_redundant(),
-                           agents=make_agents("planner")) as h:
-            detail = await _order(h, "produce a steel sheet with a hole",
-                                  {"module": "cnc_1", "mode": "offline"})
-            assert detail["state"] == "done", detail["reason"]
-            assert ("offline", "route_around") in _recoveries(detail)
-            assert [c["module"] for c in _calls(detail, "drill") if c["state"] == "done"] == \
-                ["cnc_2"]
-    run(go())
-
-
 def test_a_recharging_robot_is_waited_for(tmp_path: Path) -> None:
     async def go() -> None:
         async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
@@ -351,3 +338,18 @@ def test_status_reads_do_not_grow_with_the_plant(tmp_path: Path) -> None:
     assert small[1] <= 6  # a transport's destination, once per transport
     assert big[1] <= small[1] + 1
     assert big[0] >= 50  # the first order sees the whole plant once
+
+
+def test_a_module_reported_down_is_planned_around_from_the_start(tmp_path: Path) -> None:
+    """An order planned while cnc_1 is offline goes to cnc_2 at once (no wasted transport,
+    no recovery); on the reference plant it is planned as usual (and recovered there)."""
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", description=_redundant(),
+                           agents=make_agents("planner")) as h:
+            await h.http.post("/faults", json={"module": "cnc_1", "mode": "offline"})
+            detail = await _order(h, "produce a steel sheet with a hole")
+            assert detail["state"] == "done", detail["reason"]
+            assert not _recoveries(detail)
+            assert not [c for c in detail["calls"] if c["module"] == "cnc_1"]
+            assert any(s["params"].get("to") == "cnc_2" for s in detail["steps"])
+    run(go())

@@ -116,10 +116,11 @@ class ManagerAgent:
         return self.plan_order(task, twin, state)[0]
 
     def plan_order(self, task: str, twin: TwinPlant, state: PlantState,
-                   order: Order | None = None, *,
-                   exclude: set[str] | None = None) -> list[ProcessPlan]:
+                   order: Order | None = None, *, exclude: set[str] | None = None,
+                   avoid: frozenset[str] = frozenset()) -> list[ProcessPlan]:
         """One verified plan per workpiece of the order (read from ``task`` unless given),
-        each from its own stock piece; or one refused plan saying why."""
+        each from its own stock piece, around the modules in ``avoid`` (down) where the
+        plant allows; or one refused plan saying why."""
         start = time.perf_counter()
         got: Understanding = (understand_order(order, twin, task) if order is not None
                               else understand(task, twin, state))
@@ -129,7 +130,7 @@ class ManagerAgent:
                 return [self._from_model(task, twin, state, PlanResult(task=task))]
             return [self._refused(task, got.reason or "the task cannot be read", got.kind,
                                   start)]
-        planned = plan_order(got.order, twin, state, exclude=exclude or set())
+        planned = plan_order(got.order, twin, state, exclude=exclude or set(), avoid=avoid)
         if not planned.planned or not planned.plans:  # the order is understood: no guessing
             return [self._refused(task, planned.reason or "the order cannot be planned",
                                   planned.kind, start, got.order)]

@@ -443,8 +443,10 @@ def _store_target(plant: PlantDescription, product: ProductOrder) -> tuple[str |
 
 def plan_product(product: ProductOrder, twin: TwinPlant, state: PlantState, *,
                  exclude: frozenset[str] | set[str] = frozenset(), task: str = "",
-                 order: Order | None = None) -> PlanResult:
-    """The shortest plan that makes one workpiece of ``product`` from the live stock."""
+                 order: Order | None = None, avoid: frozenset[str] = frozenset()
+                 ) -> PlanResult:
+    """The shortest plan that makes one workpiece of ``product`` from the live stock, not
+    using the modules in ``avoid`` (those that are down)."""
     plant = twin.description
     result = PlanResult(task=task, order=order, product=product)
     items = raw_stock(plant, state, product, exclude)
@@ -474,7 +476,7 @@ def plan_product(product: ProductOrder, twin: TwinPlant, state: PlantState, *,
         rework = frozenset(product.rework) & frozenset(wp.features)
         steps = SkillSearch(plant, wp, home, target, checks, product.ships, state, rework,
                             params=dict(product.features), store_at=store_at,
-                            slot=slot).search()
+                            slot=slot, avoid=avoid).search()
         if steps is not None and (best is None or len(steps) < best[0]):
             best = (len(steps), steps, wp)
         elif steps is None:
@@ -589,14 +591,28 @@ def plan_return(twin: TwinPlant, state: PlantState, wp_id: str, *,
 
 
 def plan_order(order: Order, twin: TwinPlant, state: PlantState, *,
-               exclude: frozenset[str] | set[str] = frozenset()) -> OrderPlan:
-    """One plan per workpiece (each from its own stock piece), or the first refusal."""
+               exclude: frozenset[str] | set[str] = frozenset(),
+               avoid: frozenset[str] = frozenset()) -> OrderPlan:
+    """One plan per workpiece (each from its own stock piece), or the first refusal. With
+    ``avoid`` (modules that are down) the plans go around them where the plant allows, else
+    they are made as if nothing were down (the MES recovers when it gets there)."""
+    if avoid:
+        around = plan_order(order, twin, state, exclude=exclude)  # the plain plan first
+        if around.planned:
+            detour = _plan_all(order, twin, state, exclude, avoid)
+            return detour if detour.planned else around
+        return around
+    return _plan_all(order, twin, state, exclude, frozenset())
+
+
+def _plan_all(order: Order, twin: TwinPlant, state: PlantState,
+              exclude: frozenset[str] | set[str], avoid: frozenset[str]) -> OrderPlan:
     chosen: set[str] = set(exclude)
     plans: list[PlanResult] = []
     for product in order.products:
         for n in range(product.quantity):
             res = plan_product(product, twin, state, exclude=chosen, task=order.task or "",
-                               order=order)
+                               order=order, avoid=avoid)
             if not res.planned:
                 reason = res.reason
                 if n and res.kind == "stock":  # some were found, not enough

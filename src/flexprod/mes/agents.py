@@ -50,8 +50,9 @@ class OrderAgents(Protocol):
     ``usage`` is what the agents' model has cost so far; ``reads_events`` says whether
     ``plan_skill`` wants the module's recent ``events`` (a model does; the built-in search
     does not, and the MES then saves the read). Agents that also offer
-    ``plan_order(task, twin, state, order)`` (as :class:`LayerAgents` does) plan every
-    workpiece of an order; with ``plan_task`` alone an order makes one workpiece.
+    ``plan_order(task, twin, state, order, *, exclude, avoid)`` (as :class:`LayerAgents`
+    does) plan every workpiece of an order, never from a piece in ``exclude``, around the
+    modules in ``avoid``; with ``plan_task`` alone an order makes one workpiece.
     """
 
     backend: str
@@ -93,11 +94,13 @@ class LayerAgents:
         return self._manager.plan(task, twin, state)
 
     def plan_order(self, task: str, twin: TwinPlant, state: PlantState,
-                   order: Order | None = None, *,
-                   exclude: set[str] | None = None) -> list[ProcessPlan]:
+                   order: Order | None = None, *, exclude: set[str] | None = None,
+                   avoid: frozenset[str] = frozenset()) -> list[ProcessPlan]:
         """One verified plan per workpiece of the order (read from ``task`` unless given),
-        never made from a piece in ``exclude``."""
-        return self._manager.plan_order(task, twin, state, order, exclude=exclude)
+        never made from a piece in ``exclude``, around the modules in ``avoid`` (down)
+        where the plant allows."""
+        return self._manager.plan_order(task, twin, state, order, exclude=exclude,
+                                        avoid=avoid)
 
     def plan_skill(self, step: SkillStep, twin: TwinPlant, state: PlantState,
                    events: Sequence[str] = ()) -> OperatorPlan:

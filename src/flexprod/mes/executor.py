@@ -468,9 +468,11 @@ class Mes:
             await cond.wait_for(changed)
 
     def _plan_order(self, order: dict[str, Any], view: PlantState,
-                    exclude: set[str] | None = None) -> list[ProcessPlan]:
+                    exclude: set[str] | None = None,
+                    avoid: frozenset[str] = frozenset()) -> list[ProcessPlan]:
         """The manager's plans for every workpiece of the order, never from a piece in
-        ``exclude`` (agents without ``plan_order`` plan one workpiece from the task)."""
+        ``exclude``, around the modules in ``avoid`` (down) where the plant allows (agents
+        without ``plan_order`` plan one workpiece from the task)."""
         data = order.get("order")
         given = None
         if data and order["kind"] == "job":  # a job planned again after a restart
@@ -480,9 +482,10 @@ class Mes:
         plan_order = getattr(self.agents, "plan_order", None)
         if plan_order is None:
             return [self.agents.plan_task(order["task"], self.twin, view)]
-        if exclude:
-            return list(plan_order(order["task"], self.twin, view, given, exclude=exclude))
-        return list(plan_order(order["task"], self.twin, view, given))
+        extra: dict[str, Any] = {"exclude": exclude} if exclude else {}
+        if avoid:
+            extra["avoid"] = avoid
+        return list(plan_order(order["task"], self.twin, view, given, **extra))
 
     def _blocked_by_held(self, plans: list[ProcessPlan], live: PlantState,
                          held: set[str]) -> str | None:
@@ -518,8 +521,9 @@ class Mes:
             # a held (or failed) order's workpieces stay where they are in the view (they
             # block their modules) and are no stock; running orders' pieces will move on
             view = planning_view(live, claimed - held, requested)
+            down = modules_down(await self.mirror.bodies(sync=False), StepFailure(""))
             try:
-                plans = await self._agent(self._plan_order, order, view, held)
+                plans = await self._agent(self._plan_order, order, view, held, down)
             except PlanRefused as exc:
                 self._finish(order_id, "refused", exc.reason)
                 return "stop"

@@ -91,12 +91,12 @@ cases:
     expect: {state: done, recovery: [route_around], location: storage_1, via: cnc_2}
 
   # --- a module goes offline for maintenance ---------------------------------------------
-  - id: offline-cnc-second-cnc
+  - id: offline-cnc-second-cnc   # planned around from the start: its status says it is down
     kind: offline
     plant: ias_lab_redundant
     task: produce a steel sheet with a hole
     faults: [{module: cnc_1, mode: offline}]
-    expect: {state: done, recovery: [route_around], location: storage_1, via: cnc_2}
+    expect: {state: done, recovery: [], location: storage_1, via: cnc_2}
   - id: offline-cnc-window
     kind: offline
     task: produce a steel sheet with a hole
