@@ -257,3 +257,20 @@ def test_a_functionality_without_a_message_template_gets_a_generic_sentence() ->
     asyncio.run(plant.call("robotino_7", "move_dock", {"target": "cnc_1"}))
     last = plant.events.since(0)[-1]
     assert last.message.startswith("Transport robot Robotino_7 finished move_dock (target=cnc_1)")
+
+
+def test_an_answer_shows_the_modules_it_changed(client: TestClient) -> None:
+    """A robot's unload answers with the destination as it is now (the observation of the
+    transport's effect) and the plant's last event number."""
+    client.post("/storage_1/functionalities/retrieve", json={"slot": "A1"})
+    for name, body in (("move_dock", {"target": "storage_1"}), ("load", {}), ("undock", {}),
+                       ("move_dock", {"target": "cnc_1"})):
+        r = client.post(f"/robotino_7/functionalities/{name}", json=body)
+        assert r.status_code == 200, r.text
+    r = client.post("/robotino_7/functionalities/unload", json={})
+    answer = r.json()
+    assert set(answer["touched"]) == {"cnc_1"}
+    assert answer["touched"]["cnc_1"]["places"]["port"] == "wp-steel-1"
+    assert answer["status"]["places"]["tray"] is None
+    assert answer["log_seq"] == answer["events"][-1]["seq"]
+    assert client.post("/cnc_1/functionalities/close_door", json={}).json()["touched"] == {}

@@ -985,7 +985,7 @@ class Mes:
         held = idx > _segment_start(self.store.order(order_id)) and mod is not None and \
             not is_mover(mod)
         return await self.mirror.state(touched_modules(self.twin.description, step),
-                                       sync=not held)
+                                       sync=False if held else "quiet")
 
     async def _release_first(self, step: SkillStep, state: PlantState
                              ) -> tuple[list[dict[str, Any]], PlantState]:
@@ -1072,9 +1072,10 @@ class Mes:
             self.store.mark_sent(call["id"])
         outcome = await self.plant.call(call["url"], call.get("params") or {},
                                         call["idempotency_key"])
-        if outcome.ok:
+        if outcome.ok and isinstance(outcome.body, dict) \
+                and isinstance(outcome.body.get("status"), dict):
             self.mirror.note_answer(outcome.body)
-        else:  # a refused call changes nothing, but a fault may (a defect): read it again
+        else:  # an "ok" that shows nothing, or a fault (a defect changes the workpiece)
             self.mirror.forget([call["module"]])
         if outcome.ok:
             with self.store.batch("record a call's answer"):

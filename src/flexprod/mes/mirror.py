@@ -10,15 +10,20 @@ log is read incrementally (``GET /events?since=N``, one request for the whole pl
 that a plan over a 50-module plant reads the events and the few modules that changed, not
 50 statuses.
 
-Modules an order holds change only by that order's own calls (the locks see to that), so
-within a step the mirror may be used without reading the log (``sync=False``). Without an
-events service in the twin, every status is read every time.
+A call's answer also carries the status of the other modules whose places it changed (a
+robot's ``unload`` shows the destination with the workpiece in it: the observation of a
+transport's effect) and the plant's last event number (``log_seq``). Modules an order holds
+change only by that order's own calls (the locks see to that), so within a step the mirror
+is used without reading the log (``sync=False``); a transport (the robot may have served
+another order) reads the log only if an event happened that no answer of this MES carried
+(``sync="quiet"``); a plan always reads it (someone may have reset the plant a moment ago).
+Without an events service in the twin, every status is read every time.
 """
 
 from __future__ import annotations
 
 import asyncio
-from typing import Any
+from typing import Any, Literal
 
 from flexprod.errors import ExecutionError, InvariantError
 from flexprod.mes.plant_client import PlantClient
@@ -48,6 +53,8 @@ class PlantMirror:
         self._as_of: dict[str, int] = {}  # module -> the last event its status reflects
         self._seq = 0  # the plant's events are read up to here
         self._noted = 0  # the latest event an answer carried (a later read reflects it)
+        self._heard: set[int] = set()  # events beyond _seq that answers carried
+        self._latest = 0  # the plant's last event as the latest answer said
         self._stale: set[str] = set(self._modules)
         self._lock = asyncio.Lock()
         self.reads = 0  # status reads (for the benchmark)
@@ -59,21 +66,38 @@ class PlantMirror:
     def note_answer(self, body: Any) -> None:
         """A call's answer: its module's status as of its event; the modules it moved a
         workpiece from or to are stale."""
-        if not isinstance(body, dict):
-            return  # (a replayed answer is the stored one: as of its own event)
+        if not isinstance(body, dict) or not isinstance(body.get("status"), dict):
+            return  # an answer that shows nothing (the executor reads the module then)
         events = [e for e in body.get("events") or [] if isinstance(e, dict)]
         seq = max((int(e.get("seq") or 0) for e in events), default=0)
         self._noted = max(self._noted, seq)
+        self._heard |= {int(e.get("seq") or 0) for e in events}
+        if isinstance(body.get("log_seq"), int) and not body.get("replayed"):
+            self._latest = max(self._latest, int(body["log_seq"]))
         status = body.get("status")
         own = status.get("module") if isinstance(status, dict) else None
         for event in events:
             self._moved(event, own)
-        if isinstance(status, dict) and isinstance(status.get("module"), str) and seq:
-            module = str(status["module"])
-            if seq >= self._as_of.get(module, -1):
-                self._bodies[module] = status
-                self._as_of[module] = seq
-                self._stale.discard(module)
+        touched = body.get("touched")
+        others = list(touched.values()) if isinstance(touched, dict) else []
+        for observed in [status, *others]:
+            if isinstance(observed, dict) and isinstance(observed.get("module"), str) and seq:
+                self._observe(str(observed["module"]), observed, seq)
+
+    def _observe(self, module: str, status: dict[str, Any], seq: int) -> None:
+        """A status taken inside the plant right after event ``seq``."""
+        if seq >= self._as_of.get(module, -1):
+            self._bodies[module] = status
+            self._as_of[module] = seq
+            self._stale.discard(module)
+
+    def _quiet(self) -> bool:
+        """Whether every event up to the latest answer's ``log_seq`` came with the answers
+        of this MES's own calls (so nothing else has happened since the log was read)."""
+        while self._seq + 1 in self._heard:
+            self._seq += 1
+            self._heard.discard(self._seq)
+        return self._latest > 0 and self._seq >= self._latest
 
     def _moved(self, event: dict[str, Any], own: Any) -> None:
         """A call of one module moved a workpiece from or to another one. Only places can
@@ -121,12 +145,14 @@ class PlantMirror:
                     self._stale.add(mod)
             self._seq = max(self._seq, seq)
 
-    async def bodies(self, modules: list[str] | None = None, *, sync: bool = True
-                     ) -> dict[str, dict[str, Any]]:
-        """The status of ``modules`` (all: ``None``), read where it may have changed."""
+    async def bodies(self, modules: list[str] | None = None, *,
+                     sync: bool | Literal["quiet"] = True) -> dict[str, dict[str, Any]]:
+        """The status of ``modules`` (all: ``None``), read where it may have changed.
+        ``sync``: read the log first (``True``); only if something may have happened that
+        this MES's answers did not carry (``"quiet"``); or not at all (``False``)."""
         names = list(self._modules) if modules is None else list(modules)
         async with self._lock:
-            if sync:
+            if sync is True or (sync == "quiet" and not self._quiet()):
                 await self._sync()
             read = [m for m in names if m in self._stale or m not in self._bodies]
             as_of = max(self._seq, self._noted)  # what happened before the reads begin
@@ -143,8 +169,8 @@ class PlantMirror:
         """Read these again next time (a torn snapshot, an answer that was lost)."""
         self._stale |= set(self._modules if modules is None else modules)
 
-    async def state(self, modules: list[str] | None = None, *, sync: bool = True,
-                    attempts: int = 8) -> PlantState:
+    async def state(self, modules: list[str] | None = None, *,
+                    sync: bool | Literal["quiet"] = True, attempts: int = 8) -> PlantState:
         """One consistent state of ``modules`` (all: ``None``). A workpiece that moved
         between two observations shows up twice; those modules are read again."""
         for _ in range(attempts):

@@ -120,7 +120,13 @@ class CallBody(BaseModel):
     finished_s: float
     duration_s: float
     status: ModuleStatusBody
+    touched: dict[str, ModuleStatusBody] = Field(
+        default_factory=dict, description="other modules whose places the call changed, "
+        "as they are after it")
     events: list[EventBody]
+    log_seq: int | None = Field(default=None, description="the plant's last event when "
+                                "the call ended (a client that saw every event up to it "
+                                "knows nothing else happened)")
     replayed: bool
 
 

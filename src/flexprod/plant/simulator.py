@@ -408,7 +408,12 @@ class SimulatedPlant:
                 "ok": True, "module": mod.id, "functionality": func.name,
                 "params": result.params, "started_s": start, "finished_s": end,
                 "duration_s": result.duration_s, "status": self.status(mod.id),
-                "events": [event.to_dict()], "replayed": False,
+                # the other modules whose places the call changed (a robot's unload),
+                # as they are now: a client sees the effect without reading them
+                "touched": {m: self.status(m) for m in sorted(diff.touched_modules)
+                            if m != mod.id and m in self.owned},
+                "events": [event.to_dict()], "log_seq": self.events.last_seq,
+                "replayed": False,
             }
             keys, forget = self._remember(key, fingerprint, body)
             self._persist(keys, forget)
