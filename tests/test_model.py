@@ -179,3 +179,24 @@ def test_event_message_templates_are_checked(raw: dict, tmp_path: Path) -> None:
     f.write_text(yaml.safe_dump(data))
     with pytest.raises(DescriptionError, match="plain names"):
         load_description(f)
+
+
+def test_a_plant_file_sets_its_recovery_policies(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """``recovery:`` in a plant file, by cause; YAML reads a bare ``on:`` as ``true``, which is
+    why the key is ``causes``, and a wrong key is an error naming it."""
+    import pytest as _pytest
+
+    from flexprod.errors import DescriptionError
+    from flexprod.model.description import reference_plant_path
+
+    text = reference_plant_path().read_text(encoding="utf-8")
+    good = tmp_path / "good.yaml"
+    good.write_text(text + "\nrecovery: {max_recoveries: 1, causes: {broken_tool: [hold]}}\n")
+    plant = load_description(good)
+    assert plant.recovery.actions("broken_tool") == ["hold"]
+    assert plant.recovery.max_recoveries == 1
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text + "\nrecovery: {on: {broken_tool: [hold]}}\n")
+    with _pytest.raises(DescriptionError) as exc:
+        load_description(bad)
+    assert "recovery" in str(exc.value)

@@ -143,7 +143,7 @@ def test_a_held_order_is_cancelled_over_http_with_its_piece_back(tmp_path: Path)
     """Issue 10's reproduction: a held order could not be cancelled (409)."""
     # a plant whose policy holds an order at an offline module (no recovery)
     desc = load_description().model_copy(update={"recovery": RecoveryPolicy.model_validate(
-        {"on": {"offline": ["hold"]}})})
+        {"causes": {"offline": ["hold"]}})})
     with _served(tmp_path, desc) as (client, sim):
         sim.inject_fault(FaultSpec(module="cnc_1", mode="offline"))
         order = client.post("/orders", json={"task": "produce a steel sheet with a hole"}

@@ -116,7 +116,7 @@ def test_a_held_order_never_jams_the_next_one(tmp_path: Path) -> None:
 
     # a plant whose policy holds a faulted order where it is (no recovery): the piece stays
     desc = load_description().model_copy(update={"recovery": RecoveryPolicy.model_validate(
-        {"on": {"fault": ["hold"]}})})
+        {"causes": {"fault": ["hold"]}})})
 
     async def go() -> None:
         async with harness(tmp_path / "m.db", agents=make_agents("planner"),

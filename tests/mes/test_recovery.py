@@ -172,7 +172,7 @@ def test_a_policy_in_the_twin_decides(tmp_path: Path) -> None:
     """The policies are data in the twin: a plant that says ``hold`` for quality defects
     holds the order where it is, with the alert, instead of reworking."""
     desc = load_description().model_copy(update={"recovery": RecoveryPolicy.model_validate(
-        {"on": {"quality_defect": ["hold"]}})})
+        {"causes": {"quality_defect": ["hold"]}})})
 
     async def go() -> None:
         async with harness(tmp_path / "m.db", description=desc,
@@ -190,7 +190,7 @@ def test_a_held_order_is_recovered_or_cancelled_with_its_piece_back(tmp_path: Pa
     """``POST /orders/{id}/recover`` finishes a held order once the plant can; ``cancel`` of
     a held order brings its workpiece back to storage (it used to answer 409)."""
     desc = load_description().model_copy(update={"recovery": RecoveryPolicy.model_validate(
-        {"on": {"fault": ["hold"]}})})
+        {"causes": {"fault": ["hold"]}})})
 
     async def go() -> None:
         async with harness(tmp_path / "m.db", description=desc,
@@ -277,7 +277,7 @@ def test_a_held_module_is_planned_around_when_the_plant_has_another(tmp_path: Pa
     """Held never jams: with a second CNC, a later order is planned on it instead of
     waiting for the held piece in the first."""
     desc = _redundant().model_copy(update={"recovery": RecoveryPolicy.model_validate(
-        {"on": {"fault": ["hold"]}})})
+        {"causes": {"fault": ["hold"]}})})
 
     async def go() -> None:
         async with harness(tmp_path / "m.db", description=desc,

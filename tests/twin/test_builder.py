@@ -176,7 +176,7 @@ def test_the_recovery_policies_are_data_in_the_twin(plant: PlantDescription) -> 
     from flexprod.model.recovery import RecoveryPolicy
 
     policy = RecoveryPolicy.model_validate({"max_recoveries": 1, "backoff": {"tries": 2},
-                                            "on": {"broken_tool": ["hold"]}})
+                                            "causes": {"broken_tool": ["hold"]}})
     twin = assert_round_trip(plant.model_copy(update={"recovery": policy}))
     assert twin.description.recovery == policy
     assert twin.description.recovery.actions("broken_tool") == ["hold"]

@@ -21,7 +21,8 @@ Actions:
 - ``hold``: hold the order where it is.
 
 The defaults are :data:`DEFAULT_ACTIONS`; a plant description overrides them per cause
-(``recovery: {on: {broken_tool: [hold]}}``).
+(``recovery: {causes: {broken_tool: [hold]}}``; not ``on:``, which YAML reads as
+``true``).
 """
 
 from __future__ import annotations
@@ -80,10 +81,10 @@ class RecoveryPolicy(BaseModel):
     max_recoveries: int = Field(default=3, ge=0, le=20,
                                 description="recoveries (re-plans) per order before it is held")
     backoff: Backoff = Field(default_factory=Backoff)
-    on: dict[Cause, list[Action]] = Field(default_factory=dict,
+    causes: dict[Cause, list[Action]] = Field(default_factory=dict,
                                           description="actions per cause (others: defaults)")
 
-    @field_validator("on")
+    @field_validator("causes")
     @classmethod
     def _not_empty(cls, value: dict[str, list[str]]) -> dict[str, list[str]]:
         for cause, actions in value.items():
@@ -93,7 +94,7 @@ class RecoveryPolicy(BaseModel):
 
     def actions(self, cause: str) -> list[Action]:
         """The actions to try for ``cause``, in order."""
-        return list(self.on.get(cause) or DEFAULT_ACTIONS.get(cause)  # type: ignore[call-overload]
+        return list(self.causes.get(cause) or DEFAULT_ACTIONS.get(cause)  # type: ignore[call-overload]
                     or DEFAULT_ACTIONS["unknown"])
 
 

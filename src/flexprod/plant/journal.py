@@ -41,8 +41,10 @@ CREATE TABLE IF NOT EXISTS idempotency (
 
 
 def description_digest(description: PlantDescription) -> str:
-    """What a state file belongs to: the plant description, modules and stock included."""
-    text = json.dumps(description.model_dump(mode="json"), sort_keys=True)
+    """What a state file belongs to: the plant description, modules and stock included
+    (defaults left out, so that a flexprod that adds a field keeps the file usable)."""
+    text = json.dumps(description.model_dump(mode="json", exclude_defaults=True),
+                      sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
