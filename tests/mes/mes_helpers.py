@@ -47,7 +47,7 @@ class ScriptedAgents:
     operator_override: Callable[[SkillStep, TwinPlant, PlantState], OperatorPlan | None] | None \
         = None
     usage: AgentUsage = field(default_factory=AgentUsage)  # no model behind these agents
-    reads_events: bool = True  # like a model: it is shown the module's recent events
+    uses_model: bool = True  # like a model: shown the module's recent events, in a thread
     events_seen: list[list[str]] = field(default_factory=list)
 
     def plan_task(self, task: str, twin: TwinPlant, state: PlantState) -> ProcessPlan:

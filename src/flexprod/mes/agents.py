@@ -47,16 +47,17 @@ class OrderAgents(Protocol):
     ``plan_task`` returns a plan with ``outcome`` ``planned`` or ``refused``; ``plan_skill``
     returns the calls or raises :class:`~flexprod.errors.PlanRefused` (or another
     :class:`~flexprod.errors.AgentError`). Both plans are verified against the twin.
-    ``usage`` is what the agents' model has cost so far; ``reads_events`` says whether
-    ``plan_skill`` wants the module's recent ``events`` (a model does; the built-in search
-    does not, and the MES then saves the read). Agents that also offer
+    ``usage`` is what the agents' model has cost so far; ``uses_model`` says whether a model
+    is behind them: the MES then runs them in a thread (they wait on the model's server),
+    shows them the whole plant and the module's recent ``events``; the built-in search runs
+    inline on the modules a step touches. Agents that also offer
     ``plan_order(task, twin, state, order, *, exclude, avoid)`` (as :class:`LayerAgents`
     does) plan every workpiece of an order, never from a piece in ``exclude``, around the
     modules in ``avoid``; with ``plan_task`` alone an order makes one workpiece.
     """
 
     backend: str
-    reads_events: bool
+    uses_model: bool
 
     @property
     def usage(self) -> AgentUsage: ...
@@ -76,7 +77,7 @@ class LayerAgents:
     def __init__(self, spec: str | None = None) -> None:
         self._backend: Backend = make_backend(spec)
         self.backend = self._backend.name
-        self.reads_events = not isinstance(self._backend, PlannerBackend)
+        self.uses_model = not isinstance(self._backend, PlannerBackend)
         self._manager = ManagerAgent(self._backend)
         self._operators: dict[str, OperatorAgent] = {}
 

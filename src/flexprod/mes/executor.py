@@ -26,7 +26,7 @@ import asyncio
 import contextlib
 import dataclasses
 import logging
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Callable, Coroutine
 from dataclasses import dataclass
 from typing import Any
 
@@ -215,8 +215,8 @@ class Mes:
                 await task
         await self.plant.aclose()
 
-    def _spawn(self, order_id: int) -> None:
-        task = asyncio.create_task(self._run_order(order_id), name=f"order-{order_id}")
+    def _spawn(self, order_id: int, run: Coroutine[Any, Any, None] | None = None) -> None:
+        task = asyncio.create_task(run or self._run_order(order_id), name=f"order-{order_id}")
         self._tasks[order_id] = task
 
         def forget(_: asyncio.Task[None]) -> None:
@@ -309,32 +309,26 @@ class Mes:
         self.store.set_state(order_id, "running", "recovery requested")
         self._emit(order_id, "mes", "recover", f"Recovery of order {order_id} requested"
                    + ("." if finish else " with its cancellation."))
-        task = asyncio.create_task(self._run_recovery(order_id, finish),
-                                   name=f"recover-{order_id}")
-        self._tasks[order_id] = task
-        task.add_done_callback(lambda _: self._tasks.pop(order_id, None))
+        self._spawn(order_id, self._run_recovery(order_id, finish))
         return self.store.order(order_id)
 
     async def _run_recovery(self, order_id: int, finish: bool) -> None:
+        """Plan the recovery from the live state, then run it like any running order."""
+        steps = self.store.steps(order_id)
+        last = max((s["idx"] for s in steps if s["state"] != "pending"), default=-1)
+        failure = StepFailure("recovery requested", "refused")
+        action = "rework" if finish else "return_to_storage"
+        route = None
         try:
-            steps = self.store.steps(order_id)
-            last = max((s["idx"] for s in steps if s["state"] != "pending"), default=-1)
-            failure = StepFailure("recovery requested", "refused")
-            action = "rework" if finish else "return_to_storage"
             route = await self._recover(order_id, last, _Held(failure.text, failure),
                                         actions=[action, "return_to_storage"])
-            if route is None:
-                return
-            async with self.gate.shared():
-                await self._execute(order_id, route)
-        except asyncio.CancelledError:
-            raise
         except FlexprodError as exc:
             await self._fail(order_id, str(exc))
-        finally:
-            if not asyncio.current_task().cancelling():  # type: ignore[union-attr]
-                await self.locks.leave(order_id)
-                await self._notify_finished()
+        if route is None:  # held again (with its alert), or failed
+            await self.locks.leave(order_id)
+            await self._notify_finished()
+            return
+        await self._run_order(order_id)
 
     async def run_skill(self, module: str, skill: str, params: dict[str, Any]
                         ) -> dict[str, Any]:
@@ -380,13 +374,18 @@ class Mes:
         return [SkillStep(skill=r["skill"], module=r["module"], params=r.get("params") or {},
                           explanation=r.get("explanation") or "") for r in rows]
 
+    @property
+    def _uses_model(self) -> bool:
+        """Agents that do not say are taken for a model (in a thread, shown everything)."""
+        return bool(getattr(self.agents, "uses_model", True))
+
     async def _agent(self, fn: Callable[..., Any], *args: Any) -> Any:
         """Run an agent, one at a time: a model (which waits on its server) in a thread;
         the built-in search, a few milliseconds of Python, right here (a thread would only
         add the hand-over of the interpreter lock to every step)."""
         assert self._agent_lock is not None
         async with self._agent_lock:
-            if not getattr(self.agents, "reads_events", True):
+            if not self._uses_model:
                 return fn(*args)
             return await asyncio.to_thread(fn, *args)
 
@@ -930,7 +929,7 @@ class Mes:
 
     async def _operator_plan(self, order_id: int, idx: int, step: SkillStep,
                              round_: int) -> None:
-        model = bool(getattr(self.agents, "reads_events", False))
+        model = self._uses_model
         # the built-in operator plans on the modules the step touches (the order holds
         # them); a model is shown the whole plant and the module's recent events
         state = await (self.mirror.state() if model else self._touched_state(order_id, idx,
