@@ -597,11 +597,9 @@ def plan_order(order: Order, twin: TwinPlant, state: PlantState, *,
     ``avoid`` (modules that are down) the plans go around them where the plant allows, else
     they are made as if nothing were down (the MES recovers when it gets there)."""
     if avoid:
-        around = plan_order(order, twin, state, exclude=exclude)  # the plain plan first
-        if around.planned:
-            detour = _plan_all(order, twin, state, exclude, avoid)
-            return detour if detour.planned else around
-        return around
+        detour = _plan_all(order, twin, state, exclude, avoid)
+        if detour.planned:
+            return detour
     return _plan_all(order, twin, state, exclude, frozenset())
 
 

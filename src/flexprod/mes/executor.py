@@ -615,13 +615,12 @@ class Mes:
         if self.store.order(order_id)["state"] != "running":
             self.store.set_state(order_id, "running")
         while True:
-            steps = self.store.steps(order_id)
-            first = _segment_start(self.store.order(order_id))
-            pos = _next_step(steps)
+            order, steps = self.store.order(order_id), self.store.steps(order_id)
+            first, pos = _segment_start(order), _next_step(steps)
             if pos >= len(steps):
                 break
-            returning = bool(_segments(self.store.order(order_id))[-1:]
-                             and _segments(self.store.order(order_id))[-1].get("returns"))
+            # a workpiece on its way back to storage is brought back even if cancelled
+            returning = bool((_segments(order) or [{}])[-1].get("returns"))
             for i in range(pos, len(steps)):
                 if self.store.order(order_id)["cancel_requested"] and not returning:
                     await self._stop(order_id, i, "cancelled", f"cancelled by request before "
