@@ -235,6 +235,12 @@ def search_calls(twin: TwinPlant, state: PlantState, step: SkillStep) -> list[Fu
         raise PlanRefused(f"{step.skill} on {step.module}: no sequence of "
                           f"{', '.join(f.name for f in funcs)} reaches the goal "
                           f"({describe_goal(plant, step)}) from the current state")
+    return _calls_of(twin, mod, chain)
+
+
+def _calls_of(twin: TwinPlant, mod: ModuleSpec,
+              chain: list[tuple[FunctionalitySpec, dict[str, Any]]]) -> list[FunctionalityCall]:
+    """A found chain as the calls to send: the twin's URL, the parameters that are set."""
     calls = []
     for i, (func, params) in enumerate(chain, start=1):
         url = twin.url(mod.id, func.name)
@@ -242,9 +248,8 @@ def search_calls(twin: TwinPlant, state: PlantState, step: SkillStep) -> list[Fu
             raise PlanRefused(f"the twin holds no URL for {mod.id}.{func.name}")
         shown = {p.name: params[p.name] for p in func.parameters
                  if params.get(p.name) is not None}
-        calls.append(FunctionalityCall(step=i, description=call_description(plant, mod, func,
-                                                                             shown),
-                                       action=func.name, params=shown, url=url))
+        calls.append(FunctionalityCall(step=i, description=call_description(
+            twin.description, mod, func, shown), action=func.name, params=shown, url=url))
     return calls
 
 
@@ -277,15 +282,7 @@ def release_calls(twin: TwinPlant, state: PlantState, module_id: str,
     if chain is None:
         raise PlanRefused(f"{module_id} cannot be made ready to hand {wp_id or 'its piece'} "
                           f"over ({mod.handover.text if mod.handover else 'no condition'})")
-    calls = []
-    for i, (func, params) in enumerate(chain, start=1):
-        url = twin.url(mod.id, func.name)
-        if url is None:
-            raise PlanRefused(f"the twin holds no URL for {mod.id}.{func.name}")
-        calls.append(FunctionalityCall(step=i, description=call_description(plant, mod, func,
-                                                                             params),
-                                       action=func.name, params=params, url=url))
-    return calls
+    return _calls_of(twin, mod, chain)
 
 
 def _bfs(plant: PlantDescription, state: PlantState, mod: ModuleSpec,

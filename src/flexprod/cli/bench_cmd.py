@@ -83,10 +83,17 @@ def _print_disturbances(summary: dict[str, Any]) -> None:
                           highlight=False)
 
 
-def _run_disturbances(suite: Path | None, backend: str, timeout: float, as_json: bool) -> None:
-    """``flexprod bench --disturbances``: exit 0 if every case ended as expected, else 3."""
+def _progress(quiet: bool) -> Any:
+    """The progress bar of a benchmark run (none with ``--json``: stdout is the result)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
+    return Progress("[progress.description]{task.description}", BarColumn(),
+                    MofNCompleteColumn(), TimeElapsedColumn(),
+                    console=console if not quiet else None, transient=quiet, disable=quiet)
+
+
+def _run_disturbances(suite: Path | None, backend: str, timeout: float, as_json: bool) -> None:
+    """``flexprod bench --disturbances``: exit 0 if every case ended as expected, else 3."""
     from flexprod.bench.disturbances import (
         DisturbanceResult,
         disturbance_suite_path,
@@ -100,9 +107,7 @@ def _run_disturbances(suite: Path | None, backend: str, timeout: float, as_json:
     except FlexprodError as exc:
         fail(exc, EXIT_ERROR)
     started = time.perf_counter()
-    progress = Progress("[progress.description]{task.description}", BarColumn(),
-                        MofNCompleteColumn(), TimeElapsedColumn(), console=console,
-                        disable=as_json)
+    progress = _progress(as_json)
     try:
         with progress:
             task = progress.add_task("disturbances", total=len(cases))
@@ -160,8 +165,6 @@ def register(app: typer.Typer) -> None:
         Each case runs in a fresh simulated plant in instant time through the whole stack
         (manager, operators, verifier, MES, HTTP). Exit code 0 unless the harness failed.
         """
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
         from flexprod.bench import stack_executor
         from flexprod.bench.harness import run_bench
         from flexprod.bench.report import write_report
@@ -180,10 +183,7 @@ def register(app: typer.Typer) -> None:
         total = len(cases) * samples * len(backends)
         factory = stack_executor.make_factory(description, plant_path=plant, timeout_s=timeout)
         started = time.perf_counter()
-        progress = Progress("[progress.description]{task.description}", BarColumn(),
-                            MofNCompleteColumn(), TimeElapsedColumn(),
-                            console=console if not as_json else None, transient=as_json,
-                            disable=as_json)
+        progress = _progress(as_json)
         try:
             with progress:
                 task = progress.add_task("bench", total=total)

@@ -207,6 +207,16 @@ def _rows(rows: list[sqlite3.Row]) -> list[dict[str, Any]]:
     return [r for r in (_row(x) for x in rows) if r is not None]
 
 
+def _insert_steps(db: sqlite3.Connection, order_id: int, first: int,
+                  steps: list[dict[str, Any]]) -> None:
+    """Plan steps as ``pending`` rows from index ``first`` on (inside a transaction)."""
+    db.executemany(
+        "INSERT INTO steps (order_id, idx, skill, module, params_json, explanation, state) "
+        "VALUES (?, ?, ?, ?, ?, ?, 'pending')",
+        [(order_id, idx, step["skill"], step["module"], _dumps(step.get("params") or {}),
+          step.get("explanation", "")) for idx, step in enumerate(steps, start=first)])
+
+
 def _dumps(value: Any) -> str | None:
     return None if value is None else json.dumps(value, sort_keys=True, default=str)
 
@@ -375,12 +385,7 @@ class OrderStore:
         now = time.time()
         with self._tx("store a plan") as db:
             db.execute("DELETE FROM steps WHERE order_id = ?", (order_id,))
-            for idx, step in enumerate(steps):
-                db.execute(
-                    "INSERT INTO steps (order_id, idx, skill, module, params_json, explanation,"
-                    " state) VALUES (?, ?, ?, ?, ?, ?, 'pending')",
-                    (order_id, idx, step["skill"], step["module"],
-                     _dumps(step.get("params") or {}), step.get("explanation", "")))
+            _insert_steps(db, order_id, 0, steps)
             db.execute("UPDATE orders SET plan_json = ?, workpiece = ?, state = 'planned', "
                        "updated_at = ? WHERE id = ?", (_dumps(plan), workpiece, now, order_id))
 
@@ -399,12 +404,7 @@ class OrderStore:
             plan.setdefault("segments", []).append({**segment, "from_step": after_idx + 1})
             db.execute("DELETE FROM steps WHERE order_id = ? AND idx > ? AND state = 'pending'",
                        (order_id, after_idx))
-            for offset, step in enumerate(steps, start=after_idx + 1):
-                db.execute(
-                    "INSERT INTO steps (order_id, idx, skill, module, params_json, explanation,"
-                    " state) VALUES (?, ?, ?, ?, ?, ?, 'pending')",
-                    (order_id, offset, step["skill"], step["module"],
-                     _dumps(step.get("params") or {}), step.get("explanation", "")))
+            _insert_steps(db, order_id, after_idx + 1, steps)
             db.execute("UPDATE orders SET plan_json = ?, workpiece = COALESCE(?, workpiece), "
                        "updated_at = ? WHERE id = ?", (_dumps(plan), workpiece, now, order_id))
 
