@@ -62,7 +62,7 @@ def _ate() -> str | None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fmt", ["json", "aasx"])
+@pytest.mark.parametrize("fmt", ["json", "xml", "aasx"])
 def test_aas_test_engines_accept_the_exported_file(tmp_path: Path, env: TwinEnvironment,
                                                    fmt: str) -> None:
     ate = _ate()

@@ -31,9 +31,9 @@ def test_description_lists_only_profiles_api_3_0_defines(api: TestClient) -> Non
     assert all(p.startswith("https://admin-shell.io/aas/API/3/0/") for p in profiles)
 
 
-@pytest.mark.parametrize("accept", ["application/xml",
-                                    "application/asset-administration-shell-package+xml",
-                                    "text/html", "application/json;q=0, application/xml"])
+@pytest.mark.parametrize("accept", ["text/html", "application/json;q=0",
+                                    "application/xml;q=0, application/json;q=0, text/*",
+                                    "application/aasx"])
 def test_serialization_answers_406_for_a_type_it_does_not_serve(api: TestClient,
                                                                 accept: str) -> None:
     r = api.get("/serialization", headers={"Accept": accept})
@@ -42,7 +42,8 @@ def test_serialization_answers_406_for_a_type_it_does_not_serve(api: TestClient,
 
 
 @pytest.mark.parametrize("accept", [None, "*/*", "application/json",
-                                    "application/xml;q=0.9, application/json"])
+                                    "application/xml;q=0.9, application/json",
+                                    "application/json;q=0.8, application/xml;q=0"])
 def test_serialization_in_json_when_json_is_accepted(api: TestClient,
                                                      accept: str | None) -> None:
     r = api.get("/serialization", headers={"Accept": accept} if accept else {})

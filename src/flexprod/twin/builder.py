@@ -162,8 +162,8 @@ def _plant_submodels(d: PlantDescription, control_url: str) -> list[model.Submod
             None, model.EntityType.SELF_MANAGED_ENTITY,
             statement=[prop("ModuleId", m.id),
                        model.ReferenceElement("Shell", _shell_ref(ids.shell_id(p, m.id)))],
+            # AASd-014: a self-managed entity names its asset by exactly one of the two ids
             global_asset_id=ids.asset_id(p, m.id),
-            specific_asset_id=[model.SpecificAssetId("moduleId", m.id)],
             semantic_id=sem.semantic_ref(sem.own("Module")),
         )
         modules.append(named(entity, m.id, taken))
@@ -286,9 +286,7 @@ def _component_entity(p: str, m: ModuleSpec, c: ComponentSpec) -> model.Entity:
                    prop("Description", c.description),
                    model.ReferenceElement("Shell",
                                           _shell_ref(ids.component_shell_id(p, m.id, c.id)))],
-        global_asset_id=ids.component_asset_id(p, m.id, c.id),
-        # (also works around basyx 2.2 writing an empty, schema-invalid specificAssetIds list)
-        specific_asset_id=[model.SpecificAssetId("componentId", c.id)],
+        global_asset_id=ids.component_asset_id(p, m.id, c.id),  # AASd-014: one id, not two
         semantic_id=sem.semantic_ref(sem.own("Component")),
     )
 

@@ -1,19 +1,17 @@
-"""Write the twin to a file (JSON, XML or AASX) with basyx's adapters, and read it back."""
+"""Write the twin to a file (AAS 3.0 JSON, XML or AASX), atomically, and read it back."""
 
 from __future__ import annotations
 
 import contextlib
-import io
+import json
 import os
 from pathlib import Path
 from typing import Literal
 
 from basyx.aas import model
-from basyx.aas.adapter import aasx
-from basyx.aas.adapter.json import read_aas_json_file, write_aas_json_file
-from basyx.aas.adapter.xml import read_aas_xml_file, write_aas_xml_file
 
 from flexprod.errors import TwinError
+from flexprod.twin import encoding
 from flexprod.twin.builder import TwinEnvironment
 
 __all__ = ["ExportFormat", "export_twin", "read_twin_file"]
@@ -43,23 +41,12 @@ def export_twin(env: TwinEnvironment, path: str | Path, fmt: ExportFormat) -> Pa
 def _serialise(env: TwinEnvironment, fmt: ExportFormat) -> bytes:
     store = env.object_store()
     if fmt == "json":
-        text = io.StringIO()
-        write_aas_json_file(text, store)
-        return text.getvalue().encode("utf-8")
+        return json.dumps(encoding.environment_jsonable(store), indent=2,
+                          ensure_ascii=False).encode("utf-8")
     if fmt == "xml":
-        buf = io.BytesIO()
-        write_aas_xml_file(buf, store)
-        return buf.getvalue()
+        return encoding.xml_bytes(encoding.environment_jsonable(store))
     if fmt == "aasx":
-        buf = io.BytesIO()
-        files = aasx.DictSupplementaryFileContainer()
-        with aasx.AASXWriter(buf) as writer:
-            # one aas-spec part holding every object (write_aas would drop the concept
-            # descriptions, which are referenced by external semantic ids only). A JSON
-            # part: basyx 2.2 writes XML in the AAS 3.1 namespace, which AAS 3.0 tools
-            # (aas-test-engines 1.0.3) reject, while the JSON is the same in both.
-            writer.write_all_aas_objects("/aasx/data.json", store, files, write_json=True)
-        return buf.getvalue()
+        return encoding.aasx_bytes(encoding.environment_jsonable(store))
     raise TwinError(f"unknown export format {fmt!r} (json, xml, aasx)")
 
 
@@ -68,17 +55,16 @@ def read_twin_file(path: str | Path, fmt: ExportFormat
     """Read a file written by :func:`export_twin` into a basyx object store."""
     p = Path(path)
     try:
-        if fmt == "json":
-            with p.open(encoding="utf-8") as f:
-                return read_aas_json_file(f, failsafe=False)
-        if fmt == "xml":
-            with p.open("rb") as f:
-                return read_aas_xml_file(f, failsafe=False)
-        if fmt == "aasx":
-            store: model.DictIdentifiableStore[model.Identifiable] = model.DictIdentifiableStore()
-            with aasx.AASXReader(p) as reader:
-                reader.read_into(store, aasx.DictSupplementaryFileContainer())
-            return store
+        data = p.read_bytes()
     except OSError as exc:
         raise TwinError(f"cannot read {p}: {exc.strerror}") from exc
+    if fmt == "json":
+        try:
+            return encoding.store_from_jsonable(json.loads(data))
+        except ValueError as exc:
+            raise TwinError(f"{p} is not JSON: {exc}") from exc
+    if fmt == "xml":
+        return encoding.store_from_xml(data)
+    if fmt == "aasx":
+        return encoding.store_from_aasx(data)
     raise TwinError(f"unknown format {fmt!r} (json, xml, aasx)")

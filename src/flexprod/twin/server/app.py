@@ -27,11 +27,12 @@ from typing import Annotated, Any
 import httpx
 from basyx.aas import model
 from fastapi import APIRouter, Depends, FastAPI, Query, Request
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 
 from flexprod.errors import TwinNotFoundError, TwinRequestError
 from flexprod.security.guard import AccessConfig, install_guard
 from flexprod.security.policies import aas_policy
+from flexprod.twin import encoding
 from flexprod.twin.ids import b64url_decode, b64url_encode
 from flexprod.twin.server import serialize as ser
 from flexprod.twin.server.errors import RESULT_RESPONSES, install_error_handlers, result_body
@@ -49,7 +50,9 @@ PROFILES = [
     _SSP + "SubmodelRepositoryServiceSpecification/SSP-002",
 ]
 #: what ``/serialization`` can answer in (others: 406)
-_SERIALIZATION_TYPES = ("application/json",)
+# IDTA 01002 3.0 §11.3: the environment as JSON, XML or an AASX package
+_AASX = "application/asset-administration-shell-package+xml"
+_SERIALIZATION_TYPES = ("application/json", "application/xml", _AASX)
 
 
 # --- query parameters ------------------------------------------------------------------------
@@ -184,7 +187,7 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
     def serialization(
         request: Request, aas_ids: AasIdsQ = None, submodel_ids: SubmodelIdsQ = None,
         include_cds: IncludeCdsQ = None,
-    ) -> JSONResponse:
+    ) -> Response:
         accepted = _accepted(request.headers.get("accept"))
         if accepted is None:
             return JSONResponse(result_body(406, "this server serializes the environment as "
@@ -199,6 +202,12 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
                                "submodels": [ser.to_json(s) for s in submodels]}
         if with_cds is not False:
             env["conceptDescriptions"] = [ser.to_json(c) for c in store.concept_descriptions]
+        env = {key: items for key, items in env.items() if items}  # 3.0: no empty lists
+        if accepted == "application/xml":
+            return Response(encoding.xml_bytes(env), media_type="application/xml")
+        if accepted == _AASX:
+            return Response(encoding.aasx_bytes(env), media_type=_AASX, headers={
+                "Content-Disposition": 'attachment; filename="environment.aasx"'})
         return JSONResponse(env)
 
     # shells ------------------------------------------------------------------------------
@@ -434,18 +443,33 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
 
 
 def _accepted(accept: str | None) -> str | None:
-    """The media type of ``_SERIALIZATION_TYPES`` an ``Accept`` header allows, or None."""
+    """The media type of ``_SERIALIZATION_TYPES`` an ``Accept`` header prefers, or None.
+
+    The highest quality wins, then the order of the header; a wildcard means JSON.
+    """
     if not accept:
         return _SERIALIZATION_TYPES[0]
+    best: tuple[float, str] | None = None
     for part in accept.split(","):
-        kind = part.split(";")[0].strip().lower()
-        q = next((p.split("=", 1)[1] for p in part.split(";")[1:]
-                  if p.strip().startswith("q=")), "1")
-        if q.strip() in ("0", "0.0", "0.00", "0.000"):
-            continue
-        if kind in ("*/*", "application/*") or kind in _SERIALIZATION_TYPES:
-            return _SERIALIZATION_TYPES[0]
-    return None
+        kind, *params = (p.strip() for p in part.split(";"))
+        quality = _quality(params)
+        kind = kind.lower()
+        if kind in ("*/*", "application/*"):
+            kind = _SERIALIZATION_TYPES[0]
+        if kind in _SERIALIZATION_TYPES and quality > 0 and (best is None or quality > best[0]):
+            best = (quality, kind)
+    return best[1] if best else None
+
+
+def _quality(params: list[str]) -> float:
+    for param in params:
+        name, _, value = param.partition("=")
+        if name.strip().lower() == "q":
+            try:
+                return min(max(float(value), 0.0), 1.0)
+            except ValueError:
+                return 0.0
+    return 1.0
 
 
 def _guard_error(status: int, _kind: str, text: str, _where: str | None

@@ -5,13 +5,12 @@ $value (value-only, IDTA 01002 §11.4), $reference and $path.
 from __future__ import annotations
 
 import base64
-import json
 from typing import Any
 
 from basyx.aas import model
-from basyx.aas.adapter.json import AASToJsonEncoder
 
 from flexprod.errors import TwinRequestError
+from flexprod.twin import encoding
 from flexprod.twin.values import children, plain_value
 
 __all__ = [
@@ -38,8 +37,8 @@ _VALUE_KEYS = {
 
 
 def to_json(obj: object) -> Any:
-    """The standard JSON serialisation of a basyx object (as Python data)."""
-    return json.loads(json.dumps(obj, cls=AASToJsonEncoder))
+    """The standard (AAS 3.0) JSON serialisation of a basyx object, as Python data."""
+    return encoding.jsonable(obj)
 
 
 def _children_of(data: dict[str, Any]) -> list[dict[str, Any]]:
