@@ -132,10 +132,12 @@ def call_timeout_for(desc: PlantDescription, time_scale: str | float | None) -> 
 
 
 def read_twin(aas_url: str, *, auth: httpx.Auth | None = None,
-              control_hosts: ControlHosts | None = None) -> TwinPlant:
-    """The plant as an AAS server describes it (what the MES works from); a twin whose URLs
-    leave ``control_hosts`` (default: the AAS server's host) is refused."""
-    with TwinClient(aas_url, auth=auth, control_hosts=control_hosts) as client:
+              control_hosts: ControlHosts | None = None, registry: bool = False) -> TwinPlant:
+    """The plant as an AAS server (or, with ``registry``, an AAS Registry) describes it: what
+    the MES works from. A twin whose URLs leave ``control_hosts`` (default: the host of that
+    URL) is refused."""
+    with TwinClient(aas_url, auth=auth, control_hosts=control_hosts,
+                    registry=registry) as client:
         return client.plant()
 
 

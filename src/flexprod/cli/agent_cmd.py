@@ -31,21 +31,27 @@ HintOpt = Annotated[str | None, typer.Option(
     "--hint", help="planner: let the built-in keyword reader help the model (results say so)")]
 AasOpt = Annotated[str | None, typer.Option("--aas", help="read the twin from this AAS server "
                                             "and the live state from the plant")]
+RegistryOpt = Annotated[str | None, typer.Option(
+    "--registry", help="read the twin starting from this AAS Registry (its shell descriptors "
+    "name the servers) and the live state from the plant")]
 ControlOpt = Annotated[str, typer.Option("--control-url", help="control-service base URL of an "
                                          "offline twin")]
 
 
-def _load(plant: Path | None, aas: str | None, control_url: str) -> tuple[Any, Any]:
-    """(TwinPlant, PlantState) offline from a description, or live from an AAS server."""
-    if aas is not None:
+def _load(plant: Path | None, aas: str | None, control_url: str,
+          registry: str | None = None) -> tuple[Any, Any]:
+    """(TwinPlant, PlantState) offline from a description, or live from an AAS server or
+    registry."""
+    if aas is not None and registry is not None:
+        fail("give --aas (an AAS server) or --registry (an AAS Registry), not both")
+    if aas is not None or registry is not None:
         import httpx
 
         from flexprod.security.client import BearerAuth
-        from flexprod.twin.client import TwinClient
+        from flexprod.stack import read_twin
         from flexprod.twin.live import fetch_state
 
-        with TwinClient(aas) as reader:
-            twin = reader.plant()
+        twin = read_twin(str(registry or aas), registry=registry is not None)
         with httpx.Client(timeout=10.0, auth=BearerAuth()) as client:
             return twin, fetch_state(twin, client)
     from flexprod.model import initial_state, load_description
@@ -58,7 +64,7 @@ def _load(plant: Path | None, aas: str | None, control_url: str) -> tuple[Any, A
 @prompt_app.command("manager")
 def prompt_manager(
     task: Annotated[str, typer.Argument(help="the task")] = "produce a steel sheet with a hole",
-    plant: PlantOpt = None, aas: AasOpt = None,
+    plant: PlantOpt = None, aas: AasOpt = None, registry: RegistryOpt = None,
     control_url: ControlOpt = "http://127.0.0.1:5010",
 ) -> None:
     """Print the manager agent's prompt for a task (paper Table 2)."""
@@ -66,7 +72,7 @@ def prompt_manager(
 
     require_task(task)
     try:
-        twin, state = _load(plant, aas, control_url)
+        twin, state = _load(plant, aas, control_url, registry)
         typer.echo(manager_prompt(twin, task, state))
     except FlexprodError as exc:
         fail(exc)
@@ -78,7 +84,7 @@ def prompt_operator(
     skill: Annotated[str | None, typer.Argument(help="skill id (default: its first)")] = None,
     param: Annotated[list[str] | None, typer.Option("--param", "-p",
                                                     help="skill parameter NAME=VALUE")] = None,
-    plant: PlantOpt = None, aas: AasOpt = None,
+    plant: PlantOpt = None, aas: AasOpt = None, registry: RegistryOpt = None,
     control_url: ControlOpt = "http://127.0.0.1:5010",
 ) -> None:
     """Print an operator agent's prompt for a skill of a module (paper Table 3)."""
@@ -86,7 +92,7 @@ def prompt_operator(
     from flexprod.agents.types import SkillStep
 
     try:
-        twin, state = _load(plant, aas, control_url)
+        twin, state = _load(plant, aas, control_url, registry)
         mod = twin.description.module(module)
         if mod is None:
             fail(f"unknown module {module!r} (modules: "
@@ -127,7 +133,7 @@ def plan_command(
                                               "or planner)")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
     rounds: Annotated[int, typer.Option("--rounds", help="repair rounds for LLM agents")] = 3,
-    plant: PlantOpt = None, aas: AasOpt = None,
+    plant: PlantOpt = None, aas: AasOpt = None, registry: RegistryOpt = None,
     control_url: ControlOpt = "http://127.0.0.1:5010",
     mode: ModeOpt = None,
     hint: HintOpt = None,
@@ -145,7 +151,7 @@ def plan_command(
         require_task(task or "")
     text = task or (order.task if order is not None and order.task else "the order")
     try:
-        twin, state = _load(plant, aas, control_url)
+        twin, state = _load(plant, aas, control_url, registry)
         manager = ManagerAgent(agent or os.environ.get("FLEXPROD_AGENT"), max_rounds=rounds,
                                mode=mode, hint=hint)
         plans = manager.plan_order(text, twin, state, order)
@@ -201,13 +207,14 @@ order_app = typer.Typer(name="order", no_args_is_help=True,
 
 @order_app.command("schema")
 def order_schema_command(plant: PlantOpt = None, aas: AasOpt = None,
+                         registry: RegistryOpt = None,
                          control_url: ControlOpt = "http://127.0.0.1:5010") -> None:
     """Print the JSON Schema of an order for the plant (features, parameters, ranges,
     units and enum values from the twin)."""
     from flexprod.model.order import order_schema
 
     try:
-        twin, _ = _load(plant, aas, control_url)
+        twin, _ = _load(plant, aas, control_url, registry)
     except FlexprodError as exc:
         fail(exc)
     print_json(order_schema(twin.description))

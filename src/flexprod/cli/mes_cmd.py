@@ -222,8 +222,9 @@ def follow_order(mes_url: str, task: str | None, workpiece: str | None, *, quiet
 def _serve_mes_only(aas: str, db: Path, agents: tuple[str | None, str | None, str | None],
                     host: str, port: int,
                     call_timeout: float, control_host: list[str] | None,
-                    access: ServiceAccess) -> None:
-    """``serve --aas``: only the MES, on the plant that AAS server describes."""
+                    access: ServiceAccess, *, registry: bool = False) -> None:
+    """``serve --aas`` (``--registry``): only the MES, on the plant that AAS server (registry)
+    describes."""
     from flexprod.mes.api import create_mes_app
     from flexprod.mes.executor import MesConfig
     from flexprod.security.hosts import ControlHosts
@@ -231,11 +232,12 @@ def _serve_mes_only(aas: str, db: Path, agents: tuple[str | None, str | None, st
 
     hosts = ControlHosts.parse(control_host) if control_host else None
     agent, mode, hint = agents
-    mes = build_mes(read_twin(aas, control_hosts=hosts), db, agent=agent, mode=mode, hint=hint,
-                    config=MesConfig(call_timeout_s=call_timeout))
+    mes = build_mes(read_twin(aas, control_hosts=hosts, registry=registry), db, agent=agent,
+                    mode=mode, hint=hint, config=MesConfig(call_timeout_s=call_timeout))
     sock = listen(host, port, "MES")
-    console.print(f"MES on http://{host}:{port} (twin {aas}, database {db})", highlight=False,
-                  markup=False)
+    source = f"registry {aas}" if registry else aas
+    console.print(f"MES on http://{host}:{port} (twin {source}, database {db})",
+                  highlight=False, markup=False)
     serve_published(create_mes_app(mes, access=access.access), sock, access, "mes", host, port)
 
 
@@ -356,8 +358,12 @@ def register(app: typer.Typer) -> None:
         aas: Annotated[str | None, typer.Option(
             "--aas", help="only the MES, on the plant the AAS server at this URL describes")]
         = None,
+        registry: Annotated[str | None, typer.Option(
+            "--registry", help="only the MES, on the plant this AAS Registry leads to")]
+        = None,
         call_timeout: Annotated[float, typer.Option(
-            help="with --aas: seconds to wait for one functionality call")] = 300.0,
+            help="with --aas or --registry: seconds to wait for one functionality call")]
+        = 300.0,
         plant_state: Annotated[Path | None, typer.Option(
             "--plant-state", help="the simulated plant's SQLite state file (default: beside "
             "--db, NAME.plant.db): a restart on the same files goes on where it was")] = None,
@@ -367,14 +373,17 @@ def register(app: typer.Typer) -> None:
         anonymous_read: AnonymousReadOpt = False,
         control_host: ControlHostOpt = None,
     ) -> None:
-        """Start the whole system (or, with --aas, only the MES) and keep it up."""
+        """Start the whole system (or, with --aas or --registry, only the MES) and keep it up."""
         from flexprod.stack import Stack
 
         try:
-            if aas is not None:
-                _serve_mes_only(aas, db, (agent, mode, hint), host, mes_port, call_timeout,
-                                control_host, start_access(tokens, host, allow_host,
-                                                           cors_origin))
+            if aas is not None and registry is not None:
+                fail("give --aas (an AAS server) or --registry (an AAS Registry), not both")
+            if aas is not None or registry is not None:
+                _serve_mes_only(str(aas or registry), db, (agent, mode, hint), host, mes_port,
+                                call_timeout, control_host,
+                                start_access(tokens, host, allow_host, cors_origin),
+                                registry=registry is not None)
                 return
             stack = Stack(plant=plant, time_scale=time_scale, agent=agent, mode=mode, hint=hint,
                           db=db, host=host,

@@ -97,14 +97,16 @@ def show(
     "http://127.0.0.1:8081",
     prefix: Annotated[str, typer.Option(help="path prefix of the API")] = "",
     control_host: ControlHostOpt = None,
+    registry: Annotated[bool, typer.Option(
+        "--registry", help="URL is an AAS Registry: start from its shell descriptors")] = False,
 ) -> None:
-    """Read the plant from an AAS server and print what the agents see (JSON)."""
+    """Read the plant from an AAS server (or registry) and print what the agents see (JSON)."""
     from flexprod.security.hosts import ControlHosts
     from flexprod.twin.client import TwinClient
 
     try:
         hosts = ControlHosts.parse(control_host) if control_host else None
-        with TwinClient(url, prefix=prefix, control_hosts=hosts) as client:
+        with TwinClient(url, prefix=prefix, control_hosts=hosts, registry=registry) as client:
             twin = client.plant()
     except FlexprodError as exc:
         fail(exc)

@@ -6,15 +6,21 @@ against every conforming server. What it read is cached until :meth:`TwinClient.
 
     with TwinClient("http://127.0.0.1:8081") as client:
         twin = client.plant()          # a TwinPlant: description, URLs, shell ids
+
+Or it starts from an AAS Registry (``registry=True``), as clients of BaSyx deployments do:
+``/shell-descriptors`` lists the shells, and each shell and submodel is read from the endpoint
+its descriptor names, which may be another server.
 """
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import TracebackType
 from typing import Any, TypeVar
+from urllib.parse import urlsplit
 
 import httpx
 from basyx.aas import model
@@ -27,7 +33,7 @@ from flexprod.twin.reader import find_plant_shell, read_plant
 from flexprod.twin.values import aas_object
 from flexprod.twin.view import TwinPlant
 
-__all__ = ["TwinClient"]
+__all__ = ["TwinClient", "descriptor_url"]
 
 T = TypeVar("T", bound=model.Identifiable)
 
@@ -42,8 +48,10 @@ class TwinClient:
     def __init__(self, base_url: str, *, prefix: str = "", timeout: float = 10.0,
                  transport: httpx.BaseTransport | None = None, plant_id: str | None = None,
                  page_size: int = 100, prefetch: bool = True, auth: httpx.Auth | None = None,
-                 control_hosts: ControlHosts | None = None, list_deadline_s: float = 60.0):
+                 control_hosts: ControlHosts | None = None, list_deadline_s: float = 60.0,
+                 registry: bool = False):
         self.base_url = base_url.rstrip("/")
+        self.registry = registry  # base_url + prefix is an AAS Registry, not a repository
         self.prefix = ("/" + prefix.strip("/")) if prefix.strip("/") else ""
         self.aas_url = self.base_url + self.prefix
         self.plant_id = plant_id
@@ -60,6 +68,7 @@ class TwinClient:
         self._submodels: dict[str, model.Submodel] = {}
         self._all_shells: list[model.AssetAdministrationShell] | None = None
         self._plant: TwinPlant | None = None
+        self._submodel_urls: dict[str, str] = {}  # from the registry's descriptors
 
     # --- lifecycle -------------------------------------------------------------------------
     def close(self) -> None:
@@ -79,7 +88,7 @@ class TwinClient:
             self.clear()
         if self._plant is None:
             shells = self.shells()
-            if self.prefetch:
+            if self.prefetch and not self.registry:
                 for sm in self._list("/submodels", model.Submodel):
                     self._submodels[str(sm.id)] = sm
             plant_shell = find_plant_shell(shells, self.plant_id)
@@ -104,27 +113,56 @@ class TwinClient:
         self._submodels.clear()
         self._all_shells = None
         self._plant = None
+        self._submodel_urls.clear()
 
     # --- objects ---------------------------------------------------------------------------
     def shells(self) -> list[model.AssetAdministrationShell]:
-        """All shells on the server (every page)."""
+        """All shells on the server or in the registry (every page)."""
         if self._all_shells is None:
-            self._all_shells = self._list("/shells", model.AssetAdministrationShell)
+            if self.registry:
+                self._all_shells = [self._shell_of(d) for d in
+                                    self._list_json("/shell-descriptors")]
+            else:
+                self._all_shells = self._list("/shells", model.AssetAdministrationShell)
             for shell in self._all_shells:
                 self._shells[str(shell.id)] = shell
         return list(self._all_shells)
 
     def shell(self, shell_id: str) -> model.AssetAdministrationShell:
         if shell_id not in self._shells:
-            self._shells[shell_id] = self._get_object(
-                f"/shells/{b64url_encode(shell_id)}", model.AssetAdministrationShell)
+            path = f"/shells/{b64url_encode(shell_id)}"
+            self._shells[shell_id] = (
+                self._shell_of(self._get_json(f"/shell-descriptors/{b64url_encode(shell_id)}"))
+                if self.registry else self._get_object(path, model.AssetAdministrationShell))
         return self._shells[shell_id]
 
     def submodel(self, submodel_id: str) -> model.Submodel:
         if submodel_id not in self._submodels:
-            self._submodels[submodel_id] = self._get_object(
-                f"/submodels/{b64url_encode(submodel_id)}", model.Submodel)
+            url = (self._submodel_url(submodel_id) if self.registry
+                   else f"/submodels/{b64url_encode(submodel_id)}")
+            self._submodels[submodel_id] = self._get_object(url, model.Submodel)
         return self._submodels[submodel_id]
+
+    def _submodel_url(self, submodel_id: str) -> str:
+        """Where a submodel is: its shell's descriptor said, else the Submodel Registry."""
+        if submodel_id not in self._submodel_urls:
+            self._submodel_urls[submodel_id] = descriptor_url(
+                self._get_json(f"/submodel-descriptors/{b64url_encode(submodel_id)}"),
+                "SUBMODEL", "/submodels/", self._where("submodel descriptor"))
+        return self._submodel_urls[submodel_id]
+
+    def _shell_of(self, descriptor: Any) -> model.AssetAdministrationShell:
+        """The shell a registry's descriptor points at; its submodels' endpoints are noted."""
+        where = self._where("shell descriptor")
+        url = descriptor_url(descriptor, "AAS", "/shells/", where)
+        for sm in descriptor.get("submodelDescriptors") or []:
+            if isinstance(sm, dict) and isinstance(sm.get("id"), str):
+                self._submodel_urls[sm["id"]] = descriptor_url(sm, "SUBMODEL", "/submodels/",
+                                                               where)
+        return self._get_object(url, model.AssetAdministrationShell)
+
+    def _where(self, what: str) -> str:
+        return f"{'AAS registry' if self.registry else 'AAS server'} {self.aas_url}: {what}"
 
     # --- HTTP ------------------------------------------------------------------------------
     @contextmanager
@@ -133,22 +171,22 @@ class TwinClient:
         try:
             yield
         except httpx.HTTPError as exc:
-            raise TwinConnectionError(f"AAS server {self.aas_url}: {what}: {exc}") from exc
+            raise TwinConnectionError(f"{self._where(what)}: {exc}") from exc
 
     def _get_json(self, path: str, params: dict[str, Any] | None = None) -> Any:
         with self._translate(f"GET {path}"):
             response = self._http.get(path, params=params)
         if response.status_code == 404:
-            raise TwinNotFoundError(f"AAS server {self.aas_url}: GET {path}: not found")
+            raise TwinNotFoundError(f"{self._where(f'GET {path}')}: not found")
         if not response.is_success:
             raise TwinConnectionError(
-                f"AAS server {self.aas_url}: GET {path}: HTTP {response.status_code} "
+                f"{self._where(f'GET {path}')}: HTTP {response.status_code} "
                 f"{response.text[:300]}")
         try:
             return response.json()
         except ValueError as exc:
             raise TwinConnectionError(
-                f"AAS server {self.aas_url}: GET {path}: not JSON") from exc
+                f"{self._where(f'GET {path}')}: not JSON") from exc
 
     def _decode(self, data: Any, cls: type[T], where: str) -> T:
         obj = aas_object(data, TwinConnectionError, where)
@@ -161,17 +199,20 @@ class TwinClient:
         return self._decode(self._get_json(path), cls, f"GET {path}")
 
     def _list(self, path: str, cls: type[T]) -> list[T]:
+        return [self._decode(d, cls, f"GET {path}") for d in self._list_json(path)]
+
+    def _list_json(self, path: str) -> list[Any]:
         """Every item of a paged list endpoint.
 
         Paging ends without a cursor, on an empty page (the Eclipse BaSyx Python SDK server
         returns a cursor after the last page too), or on a cursor seen before; it may not
         take longer than ``list_deadline_s`` in all.
         """
-        items: list[T] = []
+        items: list[Any] = []
         cursor: str | None = None
         seen: set[str] = set()
         deadline = time.monotonic() + self.list_deadline_s
-        where = f"AAS server {self.aas_url}: GET {path}"
+        where = self._where(f"GET {path}")
         while True:
             params: dict[str, Any] = {"limit": self.page_size}
             if cursor is not None:
@@ -179,7 +220,7 @@ class TwinClient:
             page = self._get_json(path, params)
             if not isinstance(page, dict) or not isinstance(page.get("result"), list):
                 raise TwinConnectionError(f"{where}: not a paged result")
-            items.extend(self._decode(d, cls, f"GET {path}") for d in page["result"])
+            items.extend(page["result"])
             meta = page.get("paging_metadata") or {}
             cursor = meta.get("cursor") if isinstance(meta, dict) else None
             if not cursor or not page["result"] or cursor in seen:
@@ -189,3 +230,26 @@ class TwinClient:
                 raise TwinConnectionError(
                     f"{where}: paging did not end within {self.list_deadline_s:g} s "
                     f"({len(seen) + 1} pages, {len(items)} items so far)")
+
+
+def descriptor_url(descriptor: Any, interface: str, collection: str, where: str) -> str:
+    """The URL of the object a registry descriptor describes (IDTA 01002 3.0 §12.2).
+
+    The endpoint of the right interface (``AAS-3.0`` for ``interface="AAS"``,
+    ``SUBMODEL-3.0`` for ``"SUBMODEL"``, any version; else the first one)
+    gives ``href``: the object's own URL (``…/shells/{id}``), or the repository's base URL,
+    to which the object's path is added. Only http and https are followed.
+    """
+    if not isinstance(descriptor, dict) or not isinstance(descriptor.get("id"), str):
+        raise TwinConnectionError(f"{where}: not a descriptor with an id")
+    endpoints = [e for e in descriptor.get("endpoints") or [] if isinstance(e, dict)]
+    chosen = next((e for e in endpoints
+                   if re.fullmatch(rf"{interface}-\d+(\.\d+)*", str(e.get("interface", "")))),
+                  endpoints[0] if endpoints else None)
+    info = chosen.get("protocolInformation") if chosen else None
+    href = info.get("href") if isinstance(info, dict) else None
+    if not isinstance(href, str) or urlsplit(href).scheme not in ("http", "https"):
+        raise TwinConnectionError(
+            f"{where} {descriptor['id']!r}: no http(s) endpoint (interface {interface}-3.0)")
+    own = collection + b64url_encode(descriptor["id"])
+    return href if urlsplit(href).path.rstrip("/").endswith(own) else href.rstrip("/") + own

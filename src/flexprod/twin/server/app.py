@@ -1,8 +1,9 @@
 """The AAS HTTP/REST API v3.0 (IDTA 01002) over a :class:`TwinStore`, on FastAPI.
 
-Profiles: AAS Repository and Submodel Repository read profiles (SSP-002), concept
-descriptions, serialization, and synchronous invocation of Operations (delegated to the
-plant's control services). Ids in paths are base64url-encoded; lists are paged with
+Profiles: AAS Repository and Submodel Repository read profiles (SSP-002), the AAS Registry
+and Submodel Registry read profiles (SSP-002, :mod:`.registry`), concept descriptions,
+serialization, and synchronous invocation of Operations (delegated to the plant's control
+services). Ids in paths are base64url-encoded; lists are paged with
 ``limit``/``cursor``; errors are the spec's Result bodies (see :mod:`.errors`).
 
 Where the spec leaves room, this server decides:
@@ -33,11 +34,13 @@ from flexprod.errors import TwinNotFoundError, TwinRequestError
 from flexprod.security.guard import AccessConfig, install_guard
 from flexprod.security.policies import aas_policy
 from flexprod.twin import encoding
-from flexprod.twin.ids import b64url_decode, b64url_encode
+from flexprod.twin.ids import b64url_decode
 from flexprod.twin.server import serialize as ser
 from flexprod.twin.server.errors import RESULT_RESPONSES, install_error_handlers, result_body
 from flexprod.twin.server.head import HeadAsGet
 from flexprod.twin.server.invoke import invoke_operation, parse_arguments, parse_value_arguments
+from flexprod.twin.server.paging import paged
+from flexprod.twin.server.registry import REGISTRY_PROFILES, registry_router
 from flexprod.twin.server.store import TwinStore
 
 __all__ = ["PROFILES", "create_aas_app"]
@@ -48,6 +51,7 @@ _SSP = "https://admin-shell.io/aas/API/3/0/"
 PROFILES = [
     _SSP + "AssetAdministrationShellRepositoryServiceSpecification/SSP-002",
     _SSP + "SubmodelRepositoryServiceSpecification/SSP-002",
+    *REGISTRY_PROFILES,
 ]
 #: what ``/serialization`` can answer in (others: 406)
 # IDTA 01002 3.0 §11.3: the environment as JSON, XML or an AASX package
@@ -56,18 +60,6 @@ _SERIALIZATION_TYPES = ("application/json", "application/xml", _AASX)
 
 
 # --- query parameters ------------------------------------------------------------------------
-
-
-def _limit(limit: str | None) -> int | None:
-    if limit is None:
-        return None
-    try:
-        value = int(limit)
-    except ValueError:
-        raise TwinRequestError(f"limit must be a positive integer, not {limit!r}") from None
-    if value < 1:
-        raise TwinRequestError(f"limit must be a positive integer, not {limit!r}")
-    return value
 
 
 def _choice(name: str, value: str | None, allowed: tuple[str, ...]) -> str | None:
@@ -88,27 +80,6 @@ def _bool(name: str, value: str | None) -> bool | None:
     if value.lower() in ("true", "false"):
         return value.lower() == "true"
     raise TwinRequestError(f"{name} must be true or false, not {value!r}")
-
-
-def _page(items: list[Any], limit: str | None, cursor: str | None) -> tuple[list[Any], str | None]:
-    """A page of ``items`` and the cursor of the next page (None at the end)."""
-    n = _limit(limit)
-    start = 0
-    if cursor is not None:
-        try:
-            start = int(b64url_decode(cursor))
-        except (TwinRequestError, ValueError):
-            raise TwinRequestError(f"{cursor!r} is not a cursor this server gave out") from None
-        if start < 0 or start > len(items):
-            raise TwinRequestError(f"{cursor!r} is not a cursor this server gave out")
-    end = len(items) if n is None else min(len(items), start + n)
-    return items[start:end], (b64url_encode(str(end)) if end < len(items) else None)
-
-
-def _paged(items: list[Any], limit: str | None, cursor: str | None) -> dict[str, Any]:
-    page, next_cursor = _page(items, limit, cursor)
-    meta: dict[str, Any] = {} if next_cursor is None else {"cursor": next_cursor}
-    return {"paging_metadata": meta, "result": page}
 
 
 def _id(encoded: str) -> str:
@@ -233,7 +204,7 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
     def get_shells(limit: str | None = None, cursor: str | None = None,
                    id_short: IdShortQ = None,
                    asset_ids: AssetIdsQ = None) -> dict[str, Any]:
-        page = _paged(filtered_shells(id_short, asset_ids), limit, cursor)
+        page = paged(filtered_shells(id_short, asset_ids), limit, cursor)
         page["result"] = [shell_json(s) for s in page["result"]]
         return page
 
@@ -242,7 +213,7 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
                        id_short: IdShortQ = None,
                        asset_ids: AssetIdsQ = None
                        ) -> dict[str, Any]:
-        page = _paged(filtered_shells(id_short, asset_ids), limit, cursor)
+        page = paged(filtered_shells(id_short, asset_ids), limit, cursor)
         page["result"] = [ser.reference(s) for s in page["result"]]
         return page
 
@@ -267,7 +238,7 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
     def get_submodel_refs(aas_id: str, limit: str | None = None, cursor: str | None = None
                           ) -> dict[str, Any]:
         ids = store.submodel_ids(_id(aas_id))
-        page = _paged(ids, limit, cursor)
+        page = paged(ids, limit, cursor)
         page["result"] = [ser.reference(store.submodel(i)) for i in page["result"]]
         return page
 
@@ -292,8 +263,8 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
             if kind == "$path":
                 # paging applies to the result list: here the idShort paths of all submodels
                 paths = [p for sm in sms for p in ser.element_paths(sm, "", level)]
-                return _paged(paths, limit, cursor)
-            page = _paged(sms, limit, cursor)
+                return paged(paths, limit, cursor)
+            page = paged(sms, limit, cursor)
             page["result"] = [_submodel_form(kind, s, level, extent) for s in page["result"]]
             return page
         return handler
@@ -322,12 +293,12 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
                     extent: str | None = None) -> dict[str, Any]:
             level, extent = _modifiers(level, extent)
             if kind == "$path":  # paging applies to the list of paths
-                return _paged(ser.element_paths(sm, "", level), limit, cursor)
+                return paged(ser.element_paths(sm, "", level), limit, cursor)
             elements = list(sm.submodel_element)
             if kind in ("$metadata", "$value"):  # not defined for Capability and Operation
                 elements = [e for e in elements
                             if not isinstance(e, model.Capability | model.Operation)]
-            page = _paged(elements, limit, cursor)
+            page = paged(elements, limit, cursor)
             result: list[Any] = []
             for e in page["result"]:
                 if kind == "$value":
@@ -425,7 +396,7 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
         if data_spec is not None:
             _id(data_spec)
             cds = []  # none of ours carries an embedded data specification
-        page = _paged(cds, limit, cursor)
+        page = paged(cds, limit, cursor)
         page["result"] = [ser.to_json(c) for c in page["result"]]
         return page
 
@@ -436,6 +407,7 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
     base = "/" + prefix.strip("/") if prefix.strip("/") else ""
     # literal routes (/submodels/$metadata) before the parametrised ones (/submodels/{id})
     app.include_router(root, prefix=base)
+    app.include_router(registry_router(base), prefix=base)
     app.include_router(sub, prefix=base + "/submodels/{submodel_id}")
     app.include_router(sub, prefix=base + "/shells/{aas_id}/submodels/{submodel_id}",
                        dependencies=[Depends(shell_in_path)])
