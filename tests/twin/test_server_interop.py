@@ -68,3 +68,14 @@ def test_invoke_async_is_501_not_404(api: TestClient) -> None:
         assert r.status_code == 501, r.text
         assert r.json()["messages"][0]["code"] == "501"
     assert api.post(f"{base}/no_such_element/invoke-async", json={}).status_code == 404
+
+
+def test_options_says_which_methods_a_resource_has(api: TestClient) -> None:
+    shell_id = api.get("/shells").json()["result"][0]["id"]
+    r = api.options(f"/shells/{b64url_encode(shell_id)}")
+    assert r.status_code == 204 and r.content == b""
+    assert r.headers["allow"] == "GET, HEAD, OPTIONS"
+    invoke = api.options(f"/submodels/{b64url_encode(FUNCS)}/submodel-elements/"
+                         "move_dock.Invoke/invoke")
+    assert invoke.status_code == 204 and "POST" in invoke.headers["allow"].split(", ")
+    assert api.options("/no/such/route").status_code == 404

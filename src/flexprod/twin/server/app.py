@@ -37,8 +37,8 @@ from flexprod.twin import encoding
 from flexprod.twin.ids import b64url_decode
 from flexprod.twin.server import serialize as ser
 from flexprod.twin.server.errors import RESULT_RESPONSES, install_error_handlers, result_body
-from flexprod.twin.server.head import HeadAsGet
 from flexprod.twin.server.invoke import invoke_operation, parse_arguments, parse_value_arguments
+from flexprod.twin.server.methods import HeadAndOptions
 from flexprod.twin.server.paging import paged
 from flexprod.twin.server.registry import REGISTRY_PROFILES, registry_router
 from flexprod.twin.server.store import TwinStore
@@ -136,7 +136,7 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
     app = FastAPI(title=title, version="3.0", responses=RESULT_RESPONSES)
     app.state.store = store
     install_error_handlers(app)
-    app.add_middleware(HeadAsGet)
+    app.add_middleware(HeadAndOptions)
     install_guard(app, access, aas_policy, error_body=_guard_error)
     root = APIRouter()
     sub = APIRouter()
