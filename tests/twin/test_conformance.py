@@ -60,6 +60,18 @@ def test_judge_accepts_only_failures_known_to_be_wrong() -> None:
     assert not judge(_node("Checking compliance", 3, _node("Failed to reach", 3))).ok
 
 
+def test_the_waiver_matches_its_full_message_only() -> None:
+    """A new message under the waived check (a number where a string was) is a failure."""
+    summary = _node("Summary:", 0, _node("Negative tests passed: 3 / 3"),
+                    _node("Positive tests passed: 1 / 2"))
+    for message in ("Expected JSON, got <class 'int'>", "Expected JSON, got <class 'str'> !",
+                    "Expected JSON"):
+        leaf = _node("Checking GetSubmodelElementByPath-ValueOnly", 2, _node(
+            "Checking Property", 2, _node(message, 2)))
+        verdict = judge(_node("Checking compliance", 2, leaf, summary))
+        assert not verdict.ok and verdict.failures[0][-1] == message
+
+
 @pytest.mark.slow
 def test_ci_conformance_script_serves_with_the_cli_and_counts() -> None:
     import os
@@ -75,6 +87,11 @@ def test_ci_conformance_script_serves_with_the_cli_and_counts() -> None:
     run = subprocess.run([str(script)], capture_output=True, text=True, timeout=900,
                          env={**os.environ, "FLEXPROD_ATE": ate, "FLEXPROD": flexprod})
     assert run.returncode == 0, run.stdout + run.stderr
-    verdicts = [line for line in run.stdout.splitlines() if line.startswith(("PASS", "FAIL"))]
-    assert [line.split()[0] for line in verdicts] == ["PASS", "PASS"]
-    assert all("negative" in line and "positive" in line for line in verdicts)
+    lines = [line for line in run.stdout.splitlines()
+             if line.startswith(("PASS", "FAIL", "SKIP"))]
+    assert lines and all(not line.startswith("FAIL") for line in lines), run.stdout
+    suites = [line for line in lines if "RepositoryServiceSpecification" in line]
+    assert len(suites) == 2 and all(line.startswith("PASS") for line in suites)
+    assert all("negative" in line and "positive" in line for line in suites)
+    assert any(line.startswith("PASS aas-core3.0") and " 0 violations" in line for line in lines)
+    assert any(line.startswith("PASS aas-test-engines check_file") for line in lines)

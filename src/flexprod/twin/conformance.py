@@ -24,18 +24,18 @@ class KnownWrong:
 
     operation: str  # the "Checking <operation>" node
     element: str  # the "Checking <element type>" node, "" for any
-    message: str  # the start of the failing message
+    message: str  # the failing message, in full (a new message is a new failure)
     reason: str
 
     def matches(self, path: list[str]) -> bool:
         return (f"Checking {self.operation}" in path
                 and (not self.element or f"Checking {self.element}" in path)
-                and path[-1].startswith(self.message))
+                and path[-1] == self.message)
 
 
 KNOWN_WRONG = [
     KnownWrong(
-        "GetSubmodelElementByPath-ValueOnly", "Property", "Expected JSON, got",
+        "GetSubmodelElementByPath-ValueOnly", "Property", "Expected JSON, got <class 'str'>",
         "the value-only form of a Property is a JSON primitive (IDTA 01002 v3.0 API schemas: "
         "SubmodelElementValue/PropertyValue; IDTA 01001 v3.0.2 value-only: 'if the property "
         "itself is the subject ... minimized to 5000'), but aas-test-engines 1.0.3 "
