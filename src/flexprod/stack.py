@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, Literal
 
 import httpx
 import uvicorn
@@ -160,8 +160,10 @@ class Stack:
                  mes_port: int = 0, with_mes: bool = True,
                  plant_state: str | Path | None = None,
                  access: ServiceAccess | None = None, aas_anonymous_read: bool = False,
-                 mode: str | None = None, hint: str | None = None) -> None:
+                 mode: str | None = None, hint: str | None = None,
+                 approval: Literal["auto", "manual"] = "auto") -> None:
         self.description = load_description(plant)
+        self.approval = approval  # manual: every order waits for its approval
         self.time_scale = time_scale
         self.agent = agent
         self.mode, self.hint = mode, hint
@@ -211,7 +213,8 @@ class Stack:
                 hosts = ControlHosts.of_urls([control.url])
                 self.twin = read_twin(aas.url, auth=self._internal, control_hosts=hosts)
                 config = MesConfig(call_timeout_s=call_timeout_for(self.description,
-                                                                   self.time_scale))
+                                                                   self.time_scale),
+                                   approval=self.approval)
                 self.mes = build_mes(self.twin, self.db_path, agent=self.agent, config=config,
                                      auth=self._internal, mode=self.mode, hint=self.hint)
                 mes = ServerThread(create_mes_app(self.mes, access=access), self.host,

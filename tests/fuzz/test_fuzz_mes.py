@@ -33,7 +33,12 @@ def _schema() -> dict[str, Any]:
     desc = load_description()
     mes = Mes(OrderStore(":memory:"), twin_from_description(desc, "http://127.0.0.1:1"),
               make_agents("planner"))
-    return create_mes_app(mes).openapi()
+    schema = create_mes_app(mes).openapi()
+    # an event stream never ends: a request to it would wait for its end (tests/console
+    # reads it); the faults service would arm random faults for the other cases to meet
+    for path in ("/plant/stream", "/plant/faults"):
+        schema["paths"].pop(path)
+    return schema
 
 
 SCHEMA = schemathesis.openapi.from_dict(_schema())

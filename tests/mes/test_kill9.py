@@ -85,7 +85,9 @@ def test_kill_9_mid_order_then_restart_completes_the_order(tmp_path: Path) -> No
 
         assert detail["state"] == "done", detail["reason"]
         calls = detail["calls"]
-        assert all(c["state"] == "done" and c["result"] is not None for c in calls)
+        unfinished = [(c["functionality"], c["state"], c["attempt"], c.get("error_type"))
+                      for c in calls if c["state"] != "done" or c["result"] is None]
+        assert unfinished == [], unfinished
         drill = [c for c in calls if c["functionality"] == "drill"]
         assert [c["idempotency_key"] for c in drill] == [sent[0][1]]
         assert len({c["idempotency_key"] for c in calls}) == len(calls)

@@ -2,7 +2,7 @@
 
 ::
 
-    POST /orders                      {"task", "workpiece"?} or {"order": {...}}
+    POST /orders                      {"task", "workpiece"?, "approval"?} or {"order": {...}}
                                       → 201 the order (received); 422 for an order the
                                       plant cannot honour (nothing is stored)
     GET  /orders[?state=…]            the orders
@@ -11,11 +11,15 @@
     GET  /orders/{id}/events?since=N  its events after event id N (for live progress)
     POST /orders/{id}/cancel          cancel (at once if not started, else after its step;
                                       a held order's workpiece goes back to storage first)
+    POST /orders/{id}/approve         an order that awaits approval (planned, its plan shown)
+                                      runs; cancel discards it
     POST /orders/{id}/recover         a held order: finish it from the live state if the
                                       plant can, else bring its workpiece back to storage
     POST /{module}/skills/{skill_id}  params in the body: the module's operator agent plans
                                       and executes that skill (the paper's skill service)
     GET  /stats                       orders per state, calls, makespan, modules held now
+    GET  /plant, /plant/events, /plant/stream, /plant/faults
+                                      the plant through the twin (:mod:`.plant_routes`)
     GET  /                            what this MES serves (twin, backend, modules)
 
 Errors become HTTP here, in one place, from the flexprod error tree, always as
@@ -30,14 +34,15 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import AsyncIterator
-from typing import Any
+from typing import Any, Literal
 
 from fastapi import Body, FastAPI, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, RedirectResponse
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from flexprod.console.routes import install_console
 from flexprod.errors import (
     ExecutionError,
     FlexprodError,
@@ -46,11 +51,13 @@ from flexprod.errors import (
     OrderNotFoundError,
 )
 from flexprod.mes.executor import Mes
+from flexprod.mes.plant_routes import plant_router
 from flexprod.mes.store import ORDER_STATES
 from flexprod.model.order import Order, order_schema
 from flexprod.security.guard import AccessConfig, install_guard, principal_of
 from flexprod.security.policies import mes_policy
 from flexprod.security.strict_json import MAX_INT
+from flexprod.webdocs import create_app_with_offline_docs
 
 __all__ = ["ERROR_STATUS", "MAX_TASK_CHARS", "OrderRequest", "create_mes_app"]
 
@@ -79,6 +86,9 @@ class OrderRequest(BaseModel):
                                 "/orders/schema gives its JSON Schema for this plant)")
     workpiece: str | None = Field(default=None, min_length=1, max_length=200,
                                   description="the workpiece to use (optional)")
+    approval: Literal["auto", "manual"] | None = Field(
+        default=None, description="manual: once planned, the order waits for POST "
+        "/orders/{id}/approve (an MES started with --approve manual makes every order wait)")
 
     @model_validator(mode="after")
     def _one_way_in(self) -> OrderRequest:
@@ -150,8 +160,9 @@ def create_mes_app(mes: Mes, *, access: AccessConfig | None = None) -> FastAPI:
         finally:
             await mes.close()
 
-    app = FastAPI(title="flexprod MES", version="1", description=__doc__, lifespan=lifespan)
-    install_guard(app, access, mes_policy)
+    app = create_app_with_offline_docs(title="flexprod MES", version="1", description=__doc__,
+                                       lifespan=lifespan)
+    install_guard(app, access, mes_policy, sign_in="/console/login")
 
     @app.exception_handler(FlexprodError)
     async def _flexprod_error(_: Request, exc: FlexprodError) -> JSONResponse:
@@ -174,6 +185,8 @@ def create_mes_app(mes: Mes, *, access: AccessConfig | None = None) -> FastAPI:
 
     _system_routes(app, mes)
     _order_routes(app, mes)
+    app.include_router(plant_router(mes, _answers))
+    install_console(app, mes, access)
     return app
 
 
@@ -181,9 +194,13 @@ def _system_routes(app: FastAPI, mes: Mes) -> None:
     """What the MES serves, its statistics, and the operator agents as skill services."""
 
     @app.get("/", responses=_answers())
-    async def index() -> dict[str, Any]:
+    async def index(request: Request) -> Any:
+        """What this MES serves; a browser is sent to the web console."""
+        if "text/html" in request.headers.get("accept", ""):
+            return RedirectResponse("/console/", status_code=303)
         return {"service": "flexprod MES", "plant": mes.twin.description.id,
                 "aas_url": mes.twin.aas_url, "backend": mes.agents.backend,
+                "console": "/console/",
                 "modules": {m.id: [s.id for s in m.skills]
                             for m in mes.twin.description.modules}}
 
@@ -202,12 +219,12 @@ def _system_routes(app: FastAPI, mes: Mes) -> None:
 
 
 def _order_routes(app: FastAPI, mes: Mes) -> None:
-    """Orders: submit, list, follow, cancel, recover."""
+    """Orders: submit, list, follow, approve, cancel, recover."""
 
     @app.post("/orders", status_code=201, responses=_answers(*_WRITE))
     async def submit(body: OrderRequest, request: Request) -> dict[str, Any]:
         return _brief(await mes.submit(body.task, body.workpiece, body.order,
-                                       requested_by=_who(request)))
+                                       requested_by=_who(request), approval=body.approval))
 
     @app.get("/orders/schema", responses=_answers())
     async def schema() -> dict[str, Any]:
@@ -243,6 +260,11 @@ def _order_routes(app: FastAPI, mes: Mes) -> None:
     @app.post("/orders/{order_id}/cancel", responses=_answers(404, *_WRITE))
     async def cancel(request: Request, order_id: int = _ORDER_ID) -> dict[str, Any]:
         return _brief(await mes.cancel(order_id, by=_who(request)))
+
+    @app.post("/orders/{order_id}/approve", responses=_answers(404, *_WRITE))
+    async def approve(request: Request, order_id: int = _ORDER_ID) -> dict[str, Any]:
+        """Let an order that awaits approval run (409 if it needs none or has ended)."""
+        return _brief(await mes.approve(order_id, by=_who(request)))
 
     @app.post("/orders/{order_id}/recover", responses=_answers(404, *_WRITE))
     async def recover(request: Request, order_id: int = _ORDER_ID) -> dict[str, Any]:

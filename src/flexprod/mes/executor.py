@@ -28,7 +28,7 @@ import dataclasses
 import logging
 from collections.abc import AsyncIterator, Callable, Coroutine
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import httpx
 
@@ -83,6 +83,9 @@ class MesConfig:
     call_timeout_s: float = 60.0  # per functionality call (plant time passes inside it)
     retries: int = 1  # for a retryable failure (503 retryable, or no answer)
     replans: int = 1  # operator re-plans of a step after a failure
+    # "manual": every order waits, planned, until it is approved (POST /orders/{id}/approve);
+    # "auto": only the orders whose request asks for it
+    approval: Literal["auto", "manual"] = "auto"
 
 
 def clock_text(seconds: float | None) -> str:
@@ -237,11 +240,13 @@ class Mes:
     # --- public operations ----------------------------------------------------------------
 
     async def submit(self, task: str | None, workpiece: str | None = None,
-                     order: Order | None = None, *, requested_by: str | None = None
-                     ) -> dict[str, Any]:
+                     order: Order | None = None, *, requested_by: str | None = None,
+                     approval: Literal["auto", "manual"] | None = None) -> dict[str, Any]:
         """Accept an order (words, or an order as data checked against the twin at once:
         :class:`~flexprod.errors.OrderError` and nothing stored); it is planned and carried
-        out in the background. ``requested_by`` (who asked) goes into the audit trail."""
+        out in the background. ``requested_by`` (who asked) goes into the audit trail.
+        ``approval="manual"``: it waits, planned, for :meth:`approve` (with the MES's gate
+        on "manual", every order does; a request cannot lift it)."""
         if not self._started:
             raise MesError("the MES is not started")
         data = None
@@ -251,9 +256,22 @@ class Mes:
             task = task or order.task or order_text(self.twin.description, order)
         if task is None or not task.strip():
             raise MesError("an order needs a task text or an order")
+        manual = "manual" in (self.config.approval, approval)
         order_id = self.store.create_order(task.strip(), workpiece=workpiece, order=data,
-                                           requested_by=requested_by)
+                                           requested_by=requested_by, needs_approval=manual)
         self._spawn(order_id)
+        return self.store.order(order_id)
+
+    async def approve(self, order_id: int, *, by: str | None = None) -> dict[str, Any]:
+        """Let an order that awaits approval run (MesError if it needs none or has ended)."""
+        order = self.store.order(order_id)
+        if order["state"] in TERMINAL_STATES:
+            raise MesError(f"order {order_id} is already {order['state']}")
+        if order["approval"] == "approved":
+            raise MesError(f"order {order_id} is already approved")
+        self.store.approve(order_id, by)
+        self._emit(order_id, "mes", "approved", f"Order {order_id} approved{_by(by)}.")
+        await self._notify_finished()
         return self.store.order(order_id)
 
     async def wait(self, order_id: int, timeout_s: float | None = None) -> dict[str, Any]:
@@ -420,6 +438,8 @@ class Mes:
                         return
                 if planned != "run":
                     return
+            if not await self._approved(order_id):
+                return
             if self.store.jobs(order_id):
                 await self._follow_jobs(order_id)
                 return
@@ -439,6 +459,37 @@ class Mes:
             if not asyncio.current_task().cancelling():  # type: ignore[union-attr]
                 await self.locks.leave(order_id)
                 await self._notify_finished()
+
+    async def _approved(self, order_id: int) -> bool:
+        """Whether a planned order may run: at once if it needs no approval; else it waits
+        (``awaiting_approval``, its plan visible) until it is approved or discarded. A job
+        waits for the approval of its order."""
+        order = self.store.order(order_id)
+        gate = self.store.order(order["parent_id"]) if order["parent_id"] else order
+        if gate["approval"] != "required":
+            return True
+        if order["state"] != "awaiting_approval" and not order["parent_id"]:
+            self.store.set_state(order_id, "awaiting_approval")
+            self._emit(order_id, "mes", "awaiting_approval",
+                       f"Order {order_id} is planned and awaits approval.")
+        cond = self._finished
+        assert cond is not None
+
+        def decided() -> bool:
+            row = self.store.order(gate["id"])
+            return row["approval"] != "required" or bool(row["cancel_requested"]) \
+                or bool(self.store.order(order_id)["cancel_requested"])
+
+        async with cond:
+            await cond.wait_for(decided)
+        if self.store.order(order_id)["cancel_requested"] or \
+                self.store.order(gate["id"])["cancel_requested"]:
+            self._finish(order_id, "cancelled", "discarded before it ran")
+            return False
+        if not order["parent_id"]:
+            self.store.set_state(order_id, "running" if self.store.jobs(order_id)
+                                 else "planned")
+        return True
 
     @contextlib.asynccontextmanager
     async def _admission(self, route: Route, order_id: int) -> AsyncIterator[None]:

@@ -136,6 +136,33 @@ class PlantClient:
                                  ) from exc
         return [line for line in resp.text.splitlines() if line.strip()]
 
+    async def faults(self, method: str, body: Any = None, *, token: str | None = None
+                     ) -> tuple[int, Any]:
+        """The plant's disturbance service, acting for the caller: ``GET`` the armed faults,
+        ``POST`` one, ``DELETE`` them all. ``token`` is the caller's own (the plant decides
+        whether it may: injecting is an admin's right there too); (status, answer)."""
+        url = self.twin.faults_url
+        if url is None:
+            raise ExecutionError("the digital twin holds no faults service for this plant")
+        self._guard(url)
+
+        def as_caller(request: httpx.Request) -> httpx.Request:
+            if token is not None:
+                request.headers["Authorization"] = f"Bearer {token}"
+            return request
+
+        try:
+            resp = await self._client.request(method, url, json=body, timeout=self.timeout_s,
+                                              auth=as_caller if token is not None
+                                              else httpx.USE_CLIENT_DEFAULT)
+        except httpx.HTTPError as exc:
+            raise ExecutionError(f"cannot reach the plant's faults service at {url}: "
+                                 f"{exc!r}") from exc
+        try:
+            return resp.status_code, resp.json()
+        except ValueError:
+            return resp.status_code, {"error": {"type": "plant", "message": resp.text[:300]}}
+
     async def statuses(self, modules: list[str] | None = None) -> dict[str, dict[str, Any]]:
         """The live status of every module, or of ``modules`` (read concurrently)."""
         names = list(self.twin.status_urls) if modules is None else list(modules)

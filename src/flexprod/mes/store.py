@@ -36,13 +36,14 @@ __all__ = [
     "OrderStore",
 ]
 
-OrderState = Literal["received", "waiting", "planned", "running", "done", "failed", "refused",
-                     "held", "cancelled"]
-#: received → (waiting for stock other orders hold →) planned → running →
-#: done | failed | refused | held | cancelled
-ORDER_STATES: tuple[str, ...] = ("received", "waiting", "planned", "running", "done", "failed",
-                                 "refused", "held", "cancelled")
-ACTIVE_STATES: tuple[str, ...] = ("received", "waiting", "planned", "running")
+OrderState = Literal["received", "waiting", "planned", "awaiting_approval", "running", "done",
+                     "failed", "refused", "held", "cancelled"]
+#: received → (waiting for stock other orders hold →) planned → (awaiting_approval, if the
+#: order needs it →) running → done | failed | refused | held | cancelled
+ORDER_STATES: tuple[str, ...] = ("received", "waiting", "planned", "awaiting_approval",
+                                 "running", "done", "failed", "refused", "held", "cancelled")
+ACTIVE_STATES: tuple[str, ...] = ("received", "waiting", "planned", "awaiting_approval",
+                                  "running")
 TERMINAL_STATES: tuple[str, ...] = ("done", "failed", "refused", "held", "cancelled")
 STEP_STATES: tuple[str, ...] = ("pending", "running", "done", "failed", "cancelled")
 #: planned (written, not sent) → sent (write-ahead) → done | failed; superseded by a re-plan
@@ -185,6 +186,44 @@ MIGRATIONS: list[str] = [
     # 5: the audit trail: which token (name and role) asked for the order
     """
     ALTER TABLE orders ADD COLUMN requested_by TEXT;
+    """,
+    # 6: the approval gate: an order that needs approval waits, planned, in the state
+    # 'awaiting_approval' (approval: NULL not needed, 'required', 'approved'; approved_by);
+    # the CHECK constraint changes, so the table is rebuilt as in 4
+    f"""
+    CREATE TABLE orders_v6 (
+        id                  INTEGER PRIMARY KEY AUTOINCREMENT,
+        kind                TEXT NOT NULL DEFAULT 'task' CHECK (kind IN ('task', 'skill', 'job')),
+        task                TEXT NOT NULL,
+        state               TEXT NOT NULL CHECK (state IN {_in(ORDER_STATES)}),
+        reason              TEXT,
+        requested_workpiece TEXT,
+        workpiece           TEXT,
+        plan_json           TEXT,
+        cancel_requested    INTEGER NOT NULL DEFAULT 0,
+        created_at          REAL NOT NULL,
+        updated_at          REAL NOT NULL,
+        started_at          REAL,
+        finished_at         REAL,
+        workpiece_json      TEXT,
+        order_json          TEXT,
+        parent_id           INTEGER REFERENCES orders(id) ON DELETE CASCADE,
+        refusal_kind        TEXT,
+        requested_by        TEXT,
+        approval            TEXT CHECK (approval IN ('required', 'approved')),
+        approved_by         TEXT
+    );
+    INSERT INTO orders_v6 (id, kind, task, state, reason, requested_workpiece, workpiece,
+        plan_json, cancel_requested, created_at, updated_at, started_at, finished_at,
+        workpiece_json, order_json, parent_id, refusal_kind, requested_by)
+    SELECT id, kind, task, state, reason, requested_workpiece, workpiece, plan_json,
+        cancel_requested, created_at, updated_at, started_at, finished_at, workpiece_json,
+        order_json, parent_id, refusal_kind, requested_by
+    FROM orders;
+    DROP TABLE orders;
+    ALTER TABLE orders_v6 RENAME TO orders;
+    CREATE INDEX orders_by_state ON orders(state);
+    CREATE INDEX orders_by_parent ON orders(parent_id);
     """,
 ]
 
@@ -330,18 +369,20 @@ class OrderStore:
     def create_order(self, task: str, *, workpiece: str | None = None,
                      kind: Literal["task", "skill", "job"] = "task",
                      order: dict[str, Any] | None = None, parent: int | None = None,
-                     requested_by: str | None = None) -> int:
+                     requested_by: str | None = None, needs_approval: bool = False) -> int:
         """A new order (or a job of order ``parent``) in state ``received``; returns its id.
 
-        ``requested_by``: the token (name and role) that asked, for the audit trail.
+        ``requested_by``: the token (name and role) that asked, for the audit trail;
+        ``needs_approval``: once planned, it waits for :meth:`approve`.
         """
         now = time.time()
         with self._tx("create an order") as db:
             cur = db.execute(
                 "INSERT INTO orders (kind, task, state, requested_workpiece, created_at, "
-                "updated_at, order_json, parent_id, requested_by) "
-                "VALUES (?, ?, 'received', ?, ?, ?, ?, ?, ?)",
-                (kind, task, workpiece, now, now, _dumps(order), parent, requested_by))
+                "updated_at, order_json, parent_id, requested_by, approval) "
+                "VALUES (?, ?, 'received', ?, ?, ?, ?, ?, ?, ?)",
+                (kind, task, workpiece, now, now, _dumps(order), parent, requested_by,
+                 "required" if needs_approval else None))
             order_id = int(cur.lastrowid or 0)
             what = f"Job {order_id} of order {parent}" if parent else f"Order {order_id}"
             by = f" from {requested_by}" if requested_by else ""
@@ -458,6 +499,15 @@ class OrderStore:
         with self._tx("store the product") as db:
             db.execute("UPDATE orders SET workpiece_json = ?, updated_at = ? WHERE id = ?",
                        (_dumps(product), time.time(), order_id))
+
+    def approve(self, order_id: int, by: str | None = None) -> None:
+        """Record the approval an order waits for (MesError if it needs none)."""
+        order = self.order(order_id)
+        if order["approval"] is None:
+            raise MesError(f"order {order_id} needs no approval")
+        with self._tx("approve an order") as db:
+            db.execute("UPDATE orders SET approval = 'approved', approved_by = ?, updated_at = ? "
+                       "WHERE id = ?", (by, time.time(), order_id))
 
     def request_cancel(self, order_id: int) -> None:
         self.order(order_id)

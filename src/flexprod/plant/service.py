@@ -63,6 +63,7 @@ from flexprod.plant.simulator import SimulatedPlant
 from flexprod.security.guard import AccessConfig, install_guard, principal_of
 from flexprod.security.policies import plant_policy
 from flexprod.security.strict_json import MAX_INT
+from flexprod.webdocs import create_app_with_offline_docs
 
 __all__ = ["ERROR_STATUS", "create_control_app", "error_body", "error_response"]
 
@@ -169,8 +170,9 @@ def create_control_app(plant: SimulatedPlant, modules: list[str] | None = None, 
     for m in modules or []:
         plant.module(m)  # unknown ids fail here, at start-up
     served = list(modules) if modules else plant.module_ids
-    app = FastAPI(title=f"flexprod control services: {plant.description.name}",
-                  version="1", description=__doc__)
+    app = create_app_with_offline_docs(
+        title=f"flexprod control services: {plant.description.name}", version="1",
+        description=__doc__)
     install_guard(app, access, plant_policy, error_body=_guard_error)
 
     def served_module(module_id: str) -> str:

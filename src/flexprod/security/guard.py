@@ -25,15 +25,16 @@ from typing import Any
 from starlette.datastructures import Headers
 from starlette.middleware.cors import CORSMiddleware
 from starlette.requests import Request
-from starlette.responses import JSONResponse
+from starlette.responses import JSONResponse, RedirectResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from flexprod.security.hosts import HostAllowlist
 from flexprod.security.strict_json import BodyRefused, check_json
 from flexprod.security.tokens import Principal, Role, TokenSet
 
-__all__ = ["DEFAULT_MAX_BODY", "ENV_MAX_BODY_KIB", "AccessConfig", "ErrorBody", "Policy",
-           "flexprod_error_body", "install_guard", "principal_of"]
+__all__ = ["CONSOLE_HEADER", "DEFAULT_MAX_BODY", "ENV_MAX_BODY_KIB", "SESSION_COOKIE",
+           "AccessConfig", "ErrorBody", "Policy", "flexprod_error_body", "install_guard",
+           "principal_of", "token_of"]
 
 log = logging.getLogger("flexprod.audit")
 
@@ -41,10 +42,14 @@ log = logging.getLogger("flexprod.audit")
 DEFAULT_MAX_BODY = 64 * 1024
 ENV_MAX_BODY_KIB = "FLEXPROD_MAX_BODY_KIB"
 _BODY_METHODS = frozenset({"POST", "PUT", "PATCH"})
+_READ_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+_NOT_A_TOKEN = "\0"  # an Authorization header of another scheme: never valid
 _ANONYMOUS_ADMIN = Principal("anonymous", Role.ADMIN)
+_ANONYMOUS = Principal("anonymous", Role.VIEWER)  # on an open route only
 
 #: (method, path) -> the role a route needs
-Policy = Callable[[str, str], Role]
+#: the role a (method, path) needs; None: open to anyone (a page that shows no data)
+Policy = Callable[[str, str], Role | None]
 #: (HTTP status, error type, message, where in the body) -> the service's status and body
 ErrorBody = Callable[[int, str, str, str | None], tuple[int, dict[str, Any]]]
 
@@ -84,10 +89,25 @@ def principal_of(request: Request) -> Principal | None:
     return getattr(request.state, "principal", None)
 
 
+def token_of(request: Request) -> str | None:
+    """The token this request came with (to act for its caller on another service that
+    knows the same tokens, e.g. the MES forwarding an admin's fault to the plant)."""
+    return getattr(request.state, "token", None)
+
+
+#: the web console's session: the token in an HttpOnly, SameSite=Strict cookie (a browser's
+#: EventSource cannot send an Authorization header)
+SESSION_COOKIE = "flexprod_session"
+#: a write authorised by the session cookie must carry this header: a cross-site page cannot
+#: send it without a CORS preflight, which the service does not grant
+CONSOLE_HEADER = "x-flexprod-console"
+
+
 class _Guard:
     def __init__(self, app: ASGIApp, access: AccessConfig, policy: Policy,
-                 error_body: ErrorBody) -> None:
+                 error_body: ErrorBody, sign_in: str | None = None) -> None:
         self.app, self.access, self.policy, self.error_body = app, access, policy, error_body
+        self.sign_in = sign_in  # where a browser without a session is sent (a page)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] == "websocket":  # no service has one: never an unguarded way in
@@ -103,12 +123,22 @@ class _Guard:
             await self._refuse(scope, receive, send, 400, "host", f"the Host {host!r} is not "
                                "served here (start the service with --allow-host NAME)")
             return
-        principal, status, message = self._principal(headers, self.policy(method, path))
+        secret, by_cookie = _secret_of(headers)
+        principal, status, message = self._principal(secret, self.policy(method, path))
+        if principal is not None and by_cookie and method not in _READ_METHODS \
+                and headers.get(CONSOLE_HEADER) != "1":
+            principal, status, message = None, 403, (
+                f"a write with the console's session needs the {CONSOLE_HEADER} header")
         if principal is None:
+            if status == 401 and self.sign_in and method == "GET" \
+                    and "text/html" in (headers.get("accept") or ""):
+                await RedirectResponse(self.sign_in, status_code=303)(scope, receive, send)
+                return
             await self._refuse(scope, receive, send, status, "unauthorized" if status == 401
                                else "forbidden", message)
             return
         scope.setdefault("state", {})["principal"] = principal
+        scope["state"]["token"] = secret
         if method in _BODY_METHODS:
             refusal = await self._read_body(scope, receive, headers)
             if isinstance(refusal, tuple):
@@ -117,17 +147,19 @@ class _Guard:
             receive = refusal
         await self.app(scope, receive, send)
 
-    def _principal(self, headers: Headers, needed: Role) -> tuple[Principal | None, int, str]:
+    def _principal(self, secret: str | None, needed: Role | None
+                   ) -> tuple[Principal | None, int, str]:
         tokens = self.access.tokens
         if tokens is None:
             return _ANONYMOUS_ADMIN, 200, ""
-        scheme, _, secret = (headers.get("authorization") or "").partition(" ")
+        if needed is None:  # open: whoever it is (a valid token still names them)
+            return (tokens.principal(secret) if secret else None) or _ANONYMOUS, 200, ""
         if not secret:
             if self.access.anonymous_read and Role.VIEWER.includes(needed):
                 return Principal("anonymous", Role.VIEWER), 200, ""
             return None, 401, ("a bearer token is required (Authorization: Bearer TOKEN; "
                                "see docs/security.md)")
-        who = tokens.principal(secret.strip()) if scheme.lower() == "bearer" else None
+        who = tokens.principal(secret)
         if who is None:
             return None, 401, "the bearer token is not valid for this service"
         if not who.role.includes(needed):
@@ -181,6 +213,24 @@ class _Guard:
         await response(scope, receive, send)
 
 
+def _secret_of(headers: Headers) -> tuple[str | None, bool]:
+    """The bearer token of a request, and whether it came in the session cookie.
+
+    An Authorization header that is not a bearer token is no token (401), never the cookie's.
+    """
+    auth = headers.get("authorization")
+    if auth is not None:
+        scheme, _, secret = auth.partition(" ")
+        if scheme.lower() != "bearer":
+            return _NOT_A_TOKEN, False
+        return secret.strip() or None, False
+    for part in (headers.get("cookie") or "").split(";"):
+        name, _, value = part.strip().partition("=")
+        if name == SESSION_COOKIE and value:
+            return value, True
+    return None, False
+
+
 def _replay(body: bytes, receive: Receive) -> Receive:
     sent = False
 
@@ -195,10 +245,13 @@ def _replay(body: bytes, receive: Receive) -> Receive:
 
 
 def install_guard(app: Any, access: AccessConfig | None, policy: Policy,
-                  error_body: ErrorBody = flexprod_error_body) -> None:
-    """Put the guard (and CORS, only if origins are configured) in front of ``app``."""
+                  error_body: ErrorBody = flexprod_error_body,
+                  sign_in: str | None = None) -> None:
+    """Put the guard (and CORS, only if origins are configured) in front of ``app``;
+    ``sign_in``: the page a browser is sent to instead of a 401 (the web console's)."""
     access = access or AccessConfig.open()
-    app.add_middleware(_Guard, access=access, policy=policy, error_body=error_body)
+    app.add_middleware(_Guard, access=access, policy=policy, error_body=error_body,
+                       sign_in=sign_in)
     if access.cors_origins:  # outermost: a preflight is answered before the token is asked
         app.add_middleware(CORSMiddleware, allow_origins=list(access.cors_origins),
                            allow_methods=["GET", "POST", "DELETE"],

@@ -5,12 +5,14 @@ service            viewer                      operator                        a
 =================  ==========================  ==============================  ============
 plant control      GET anything                POST /{m}/functionalities/{f}   /faults,
                                                                                /admin/*
-MES                GET anything                POST /orders, /orders/{id}/*,   —
+MES                GET anything                POST /orders, /orders/{id}/*,   /plant/faults
                                                /{m}/skills/{s}
 AAS server         GET anything                POST …/invoke, …/invoke/$value  —
 =================  ==========================  ==============================  ============
 
-``/_peer/*`` of a distributed plant needs ``peer`` (or ``admin``). Anything not listed that
+``/_peer/*`` of a distributed plant needs ``peer`` (or ``admin``). The console's sign-in page,
+its static assets and ``POST /console/session`` (which checks the token it is given) are open
+to anyone (``None``): they show no data. Anything not listed that
 changes state needs ``admin``: a route added later is closed until it is given a role here.
 """
 
@@ -39,7 +41,12 @@ def plant_policy(method: str, path: str) -> Role:
     return Role.ADMIN
 
 
-def mes_policy(method: str, path: str) -> Role:
+_CONSOLE_PUBLIC = re.compile(r"^/console/(login|static/[^/]+|session)/?$")
+
+
+def mes_policy(method: str, path: str) -> Role | None:
+    if _CONSOLE_PUBLIC.match(path) and method in (*_READ, "POST", "DELETE"):
+        return None
     if method in _READ:
         return Role.VIEWER
     if method == "POST" and _MES_OPERATOR.match(path):

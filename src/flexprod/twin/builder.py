@@ -43,6 +43,7 @@ __all__ = [
     "TwinEnvironment",
     "build_twin",
     "events_url",
+    "faults_url",
     "status_url",
 ]
 
@@ -59,6 +60,11 @@ PARAMETER_TYPES: dict[str, type] = {
 def status_url(control_url: str, module_id: str) -> str:
     """The live status service of a module."""
     return f"{control_url.rstrip('/')}/{module_id}/status"
+
+
+def faults_url(control_url: str) -> str:
+    """The plant's disturbance service (GET the armed faults; POST one, DELETE all: admin)."""
+    return control_url.rstrip("/") + "/faults"
 
 
 def events_url(control_url: str) -> str:
@@ -202,7 +208,8 @@ def _plant_submodels(d: PlantDescription, control_url: str) -> list[model.Submod
                   [terms("Features", list(d.features)), terms("Checks", list(d.checks))]),
         _submodel(ids.plant_submodel_id(p, "OperationalData"), "OperationalData",
                   sem.own("OperationalData"),
-                  [_uri("EventsService", events_url(control_url), "EventsService")]),
+                  [_uri("EventsService", events_url(control_url), "EventsService"),
+                   _uri("FaultsService", faults_url(control_url), "FaultsService")]),
     ]
 
 

@@ -144,6 +144,7 @@ def read_plant(plant_shell: model.AssetAdministrationShell, get_shell: GetShell,
         status[module.id] = status_url
     operational = sms.get(sem.own("OperationalData"))
     events = None if operational is None else _opt_str(operational, "EventsService")
+    faults = None if operational is None else _opt_str(operational, "FaultsService")
     try:
         description = PlantDescription(
             id=_str(info, "Id"), name=_str(info, "Name"), description=_str(info, "Description"),
@@ -163,7 +164,8 @@ def read_plant(plant_shell: model.AssetAdministrationShell, get_shell: GetShell,
     except (ValueError, DescriptionError) as exc:  # pydantic's ValidationError is a ValueError
         raise TwinConnectionError(f"the AAS does not describe a valid plant: {exc}") from exc
     return TwinPlant(description=description, functionality_urls=urls, status_urls=status,
-                     events_url=events, aas_url=aas_url, shell_ids=shell_ids)
+                     events_url=events, faults_url=faults, aas_url=aas_url,
+                     shell_ids=shell_ids)
 
 
 def _need_child(container: model.Submodel | model.SubmodelElement, id_short: str

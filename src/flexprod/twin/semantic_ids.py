@@ -58,6 +58,8 @@ CONCEPTS: dict[str, str] = {
     "OperationalData": "Where the live data of an asset is served; dynamic values are not copied.",
     "StatusService": "The URL of the live status service of a module (GET).",
     "EventsService": "The URL of the plant-wide event log of the control services (GET).",
+    "FaultsService": "The URL of the plant's disturbance service: the armed faults (GET), "
+                     "inject one (POST) or clear all (DELETE), for demonstrations and tests.",
     "StateVariable": "A state variable of a module: its type, allowed values and initial value.",
     "Place": "A place of a module that can hold one workpiece; the first is the working place.",
     "Software": "The software running on a module.",

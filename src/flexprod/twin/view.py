@@ -38,6 +38,7 @@ class TwinPlant:
     functionality_urls: dict[tuple[str, str], str]
     status_urls: dict[str, str]
     events_url: str | None = None
+    faults_url: str | None = None  # the disturbance service (admin), if the plant has one
     aas_url: str | None = None
     shell_ids: dict[str, str] = field(default_factory=dict)  # module id -> AAS id
 
@@ -47,7 +48,7 @@ class TwinPlant:
     def _cached(self, name: str, build: Callable[[], frozenset[str]]) -> frozenset[str]:
         """Built once per content: the URL sets are asked before every request."""
         key = (id(self.functionality_urls), len(self.functionality_urls),
-               id(self.status_urls), len(self.status_urls), self.events_url)
+               id(self.status_urls), len(self.status_urls), self.events_url, self.faults_url)
         cached = self.__dict__.get(name)
         if cached is None or cached[0] != key:
             self.__dict__[name] = cached = (key, build())
@@ -64,10 +65,11 @@ class TwinPlant:
 
     @property
     def allowed_urls(self) -> frozenset[str]:
-        """Every URL the MES may reach: the twin's functionality, status and events URLs."""
+        """Every URL the MES may reach: the twin's functionality, status, events and faults
+        URLs."""
         def build() -> frozenset[str]:
-            events = {self.events_url} if self.events_url else set()
-            return self.call_urls | frozenset(self.status_urls.values()) | frozenset(events)
+            services = {u for u in (self.events_url, self.faults_url) if u}
+            return self.call_urls | frozenset(self.status_urls.values()) | frozenset(services)
         return self._cached("_allowed", build)
 
 
@@ -85,6 +87,7 @@ def twin_from_description(description: PlantDescription, control_url: str) -> Tw
         functionality_urls=urls,
         status_urls=status,
         events_url=f"{base}/events",
+        faults_url=f"{base}/faults",
     )
 
 

@@ -42,6 +42,7 @@ from flexprod.twin.server.methods import HeadAndOptions
 from flexprod.twin.server.paging import paged
 from flexprod.twin.server.registry import REGISTRY_PROFILES, registry_router
 from flexprod.twin.server.store import TwinStore
+from flexprod.webdocs import create_app_with_offline_docs
 
 __all__ = ["PROFILES", "create_aas_app"]
 
@@ -133,7 +134,7 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
     """
     # every 4xx answer is the spec's Result (this also replaces FastAPI's default 422 schema:
     # validation errors are answered with 400, see .errors)
-    app = FastAPI(title=title, version="3.0", responses=RESULT_RESPONSES)
+    app = create_app_with_offline_docs(title=title, version="3.0", responses=RESULT_RESPONSES)
     app.state.store = store
     install_error_handlers(app)
     app.add_middleware(HeadAndOptions)
