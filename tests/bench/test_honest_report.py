@@ -115,9 +115,9 @@ def test_bench_with_mutate_reports_catches_repairs_and_both_rates(tmp_path: Path
 def test_bench_rejects_an_unknown_mode_or_hint(tmp_path: Path) -> None:
     suite = str(_suite(tmp_path, SMALL[1:2]))
     res = runner.invoke(app, ["bench", "--suite", suite, "--mode", "dream"])
-    assert res.exit_code == 1 and "unknown mode" in res.output
+    assert res.exit_code == 64 and "unknown mode" in res.output
     res = runner.invoke(app, ["bench", "--suite", suite, "--hint", "oracle"])
-    assert res.exit_code == 1 and "unknown hint" in res.output
+    assert res.exit_code == 64 and "unknown hint" in res.output
 
 
 def _run(case: str, backend: str, *, mode: str | None = None, ok: bool = True,

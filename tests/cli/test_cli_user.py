@@ -68,7 +68,8 @@ def test_a_misspelt_key_is_named_before_the_missing_one(tmp_path: Path) -> None:
     assert res.exit_code == 1
     out = _out(res)
     assert "typo.yaml" in out and "(robotino_7).skills[0] (T1)" in out
-    assert "unknown key 'realised_bye' (and 1 more problem)" in out
+    assert "unknown key 'realised_bye'" in out and "more problem" not in out
+    assert "(robotino_7).skills[0] (T1).realised_by: Field required" in out
     assert "Traceback" not in out
 
 

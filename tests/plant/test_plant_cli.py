@@ -69,6 +69,6 @@ def test_check_missing_file_and_bad_yaml(tmp_path: Path) -> None:
 
 def test_serve_rejects_bad_options() -> None:
     result = runner.invoke(app, ["plant", "serve", "--time-scale", "warp"])
-    assert result.exit_code == 1 and "time scale" in result.output
+    assert result.exit_code == 64 and "time scale" in result.output
     result = runner.invoke(app, ["plant", "serve", "--module", "cnc_9"])
     assert result.exit_code == 1 and "unknown module 'cnc_9'" in result.output

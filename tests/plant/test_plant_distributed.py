@@ -162,7 +162,7 @@ def test_parse_peers() -> None:
     with pytest.raises(ValueError, match="MODULE=URL"):
         parse_peers(["cnc_1:5011"])
     result = CliRunner().invoke(cli_app, ["plant", "serve", "--peer", "cnc_1=http://h:1"])
-    assert result.exit_code == 1 and "needs --module" in result.output
+    assert result.exit_code == 64 and "needs --module" in result.output
 
 
 @pytest.fixture

@@ -83,7 +83,7 @@ def test_plant_time_stays_finite_at_the_fastest_scale() -> None:
 @pytest.mark.parametrize("value", ["inf", "1e-300", "nan", "0", "-5", "junk"])
 def test_demo_prints_one_line_and_exits_1(value: str) -> None:
     res = runner.invoke(app, ["demo", "--time-scale", value])
-    assert res.exit_code == 1, _out(res)
+    assert res.exit_code == 64, _out(res)
     assert res.exception is None or isinstance(res.exception, SystemExit)
     assert "error: time scale must be 'instant', 'realtime' or a speed factor from" in _out(res)
     assert "services on loopback" not in _out(res)
@@ -92,6 +92,6 @@ def test_demo_prints_one_line_and_exits_1(value: str) -> None:
 @pytest.mark.parametrize("value", ["inf", "1e-300"])
 def test_plant_serve_prints_one_line_and_exits_1(value: str) -> None:
     res = runner.invoke(app, ["plant", "serve", "--time-scale", value, "--port", "0"])
-    assert res.exit_code == 1, _out(res)
+    assert res.exit_code == 64, _out(res)
     assert res.exception is None or isinstance(res.exception, SystemExit)
     assert "error: time scale must be" in _out(res) and "serving" not in _out(res)

@@ -52,7 +52,7 @@ def test_cli_export(tmp_path: Path) -> None:
             for e in sm.submodel_element if e.id_short == "StatusService"]
     assert urls and all(str(u).startswith("http://plant.example:80/") for u in urls)
     bad = CliRunner().invoke(cli, ["twin", "export", str(out), "--format", "pdf"])
-    assert bad.exit_code == 1
+    assert bad.exit_code == 64
 
 
 def _ate() -> str | None:

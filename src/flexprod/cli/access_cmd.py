@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import socket
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from flexprod.cli.common import EXIT_ERROR, console, fail, serve_app
+from flexprod.cli.common import EXIT_ERROR, SafeConsole, console, fail, serve_app
 from flexprod.errors import FlexprodError
-from flexprod.security.startup import ServiceAccess, service_access
+
+if TYPE_CHECKING:  # the security layer is imported when a command serves (--help stays fast)
+    from flexprod.security.startup import ServiceAccess
 
 __all__ = ["AllowHostOpt", "AnonymousReadOpt", "ControlHostOpt", "CorsOpt", "TokensOpt",
-           "local_url", "register", "serve_published", "show_access", "start_access"]
+           "local_url", "register", "serve_published", "show_access", "show_console",
+           "start_access"]
 
 TokensOpt = Annotated[Path | None, typer.Option(
     "--tokens", help="named tokens with roles (YAML, mode 600; also FLEXPROD_TOKENS_FILE); "
@@ -35,6 +38,8 @@ ControlHostOpt = Annotated[list[str] | None, typer.Option(
 def start_access(tokens: Path | None, host: str, allow_host: list[str] | None,
                  cors_origin: list[str] | None, *, internal: bool = False) -> ServiceAccess:
     """The access of one start, or exit 1 with the reason (a tokens file others can read)."""
+    from flexprod.security.startup import service_access
+
     try:
         return service_access(tokens_file=tokens, bind_host=host, allow_hosts=allow_host or (),
                               cors_origins=cors_origin or (), internal=internal)
@@ -61,15 +66,24 @@ def serve_published(app: Any, sock: socket.socket, access: ServiceAccess, servic
         access.close()
 
 
-def show_access(access: ServiceAccess) -> None:
-    """Say where the token is and how to use it (never the token itself: logs keep output)."""
+def show_access(access: ServiceAccess, out: SafeConsole = console) -> None:
+    """Say where the token is and how to use it (not the token itself; the console's login
+    link, :func:`show_console`, is the one line that carries it)."""
     if access.published is not None:
-        console.print(f"token      generated for this start, in {access.published.path} (only "
-                      "you can read it);\n           your flexprod commands find it there; "
-                      "for curl: -H \"Authorization: Bearer $(flexprod token URL)\"",
-                      highlight=False, markup=False)
+        out.print(f"token      generated for this start, in {access.published.path} (only "
+                  "you can read it);\n           your flexprod commands find it there; "
+                  "for curl: -H \"Authorization: Bearer $(flexprod token URL)\"",
+                  highlight=False, markup=False)
     else:
-        console.print(f"token      from {access.source}", highlight=False, markup=False)
+        out.print(f"token      from {access.source}", highlight=False, markup=False)
+
+
+def show_console(mes_url: str, access: ServiceAccess, out: SafeConsole = console) -> None:
+    """The web console's address. The token is never printed (output ends up in logs):
+    ``flexprod console`` opens the console signed in, on the user's own request, as
+    ``flexprod token`` prints the token."""
+    hint = "  (flexprod console --mes URL opens it signed in)" if access.generated else ""
+    out.print(f"console    {mes_url}/console/{hint}", highlight=False, markup=False)
 
 
 def register(app: typer.Typer) -> None:

@@ -13,7 +13,20 @@ from typing import Annotated, Any
 
 import typer
 
-from flexprod.cli.common import EXIT_REFUSED, console, fail, print_json, require_task, short
+from flexprod.cli.common import (
+    EXIT_REFUSED,
+    NumberedGroup,
+    check_hint,
+    check_mode,
+    clip,
+    console,
+    fail,
+    plan_table,
+    print_json,
+    require_task,
+    task_title,
+    usage_error,
+)
 from flexprod.errors import FlexprodError
 
 __all__ = ["prompt_app", "register"]
@@ -25,10 +38,12 @@ prompt_app = typer.Typer(name="prompt", no_args_is_help=True,
 PlantOpt = Annotated[Path | None, typer.Option("--plant", help="plant description file "
                                                "(default: the reference plant)")]
 ModeOpt = Annotated[str | None, typer.Option(
-    "--mode", help="how a model works: understand (it reads the task into an order, the "
-    "built-in planner plans it; the default) or plan (the paper's: it plans the skills)")]
+    "--mode", callback=check_mode, help="how a model works: understand (it reads the task "
+    "into an order, the built-in planner plans it; the default) or plan (the paper's: it "
+    "plans the skills)")]
 HintOpt = Annotated[str | None, typer.Option(
-    "--hint", help="planner: let the built-in keyword reader help the model (results say so)")]
+    "--hint", callback=check_hint,
+    help="planner: let the built-in keyword reader help the model (results say so)")]
 AasOpt = Annotated[str | None, typer.Option("--aas", help="read the twin from this AAS server "
                                             "and the live state from the plant")]
 RegistryOpt = Annotated[str | None, typer.Option(
@@ -43,7 +58,7 @@ def _load(plant: Path | None, aas: str | None, control_url: str,
     """(TwinPlant, PlantState) offline from a description, or live from an AAS server or
     registry."""
     if aas is not None and registry is not None:
-        fail("give --aas (an AAS server) or --registry (an AAS Registry), not both")
+        usage_error("give --aas (an AAS server) or --registry (an AAS Registry), not both")
     if aas is not None or registry is not None:
         import httpx
 
@@ -113,7 +128,7 @@ def prompt_operator(
         for item in param or []:
             key, sep, value = item.partition("=")
             if not sep:
-                fail(f"--param needs NAME=VALUE, got {item!r}")
+                usage_error(f"--param needs NAME=VALUE, got {item!r}")
             if key.strip() not in known:
                 fail(f"skill {skill_id} of {module} has no parameter {key.strip()!r} "
                      f"(parameters: {', '.join(known) or 'none'})")
@@ -173,7 +188,7 @@ def plan_command(
             for p in plans:
                 console.print(_plan_table(text, p))
         else:
-            console.print(f"[bold yellow]refused:[/] {escape(first.reason or '')}",
+            console.print(f"[bold yellow]refused:[/] {escape(clip(first.reason or '', text))}",
                           highlight=False)
     if first.outcome != "planned":
         raise typer.Exit(EXIT_REFUSED)
@@ -184,25 +199,19 @@ def _steps_json(plan: Any) -> list[dict[str, Any]]:
 
 
 def _plan_table(task: str, result: Any) -> Any:
-    """The plan of one workpiece as a table (parameters beside each skill)."""
-    from rich.markup import escape
-    from rich.table import Table
+    """The plan of one workpiece as a table (parameters beside each skill), as demo shows it."""
+    from rich.text import Text
 
-    table = Table(title=f"{escape(short(task))}  [dim](workpiece {result.workpiece}, "
-                  f"{len(result.steps)} steps, {result.backend}, {result.rounds} round(s))[/]")
-    table.add_column("#", justify="right")
-    table.add_column("skill")
-    table.add_column("module")
-    table.add_column("params")
-    table.add_column("explanation")
-    for i, s in enumerate(result.steps, start=1):
-        params = ", ".join(f"{k}={v}" for k, v in s.params.items())
-        table.add_row(str(i), s.skill, s.module, escape(params), escape(s.explanation))
-    return table
+    title = Text(task_title(task)) + Text(
+        f"  (workpiece {result.workpiece}, {len(result.steps)} steps, {result.backend}, "
+        f"{result.rounds} round(s))", style="dim")
+    return plan_table(title, ((s.skill, s.module, s.params, s.explanation)
+                              for s in result.steps))
 
 
-order_app = typer.Typer(name="order", no_args_is_help=True,
-                        help="Orders as data: their JSON Schema for a plant.")
+order_app = typer.Typer(name="order", no_args_is_help=True, cls=NumberedGroup,
+                        help="Orders: one of a running MES (order N [--follow], as order "
+                        "show N), and their JSON Schema for a plant (order schema).")
 
 
 @order_app.command("schema")

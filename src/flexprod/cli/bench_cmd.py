@@ -8,8 +8,18 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 
-from flexprod.cli.common import EXIT_ERROR, EXIT_FAILED, EXIT_OK, console, fail, print_json
+from flexprod.cli.common import (
+    EXIT_ERROR,
+    EXIT_FAILED,
+    EXIT_OK,
+    check_hint,
+    check_mode,
+    console,
+    fail,
+    print_json,
+)
 from flexprod.errors import FlexprodError
 
 __all__ = ["register"]
@@ -45,7 +55,7 @@ def _print_summary(summary: dict[str, Any]) -> None:
         first.add_column(col, justify="left" if col.startswith("backend") else "right")
     for name, t in groups.items():
         f = t.get("first_round")
-        first.add_row(name, str(f["runs"]) if f else "0",
+        first.add_row(escape(name), str(f["runs"]) if f else "0",
                       *(pct(f[k]) if f else "–"
                         for k in ("executable_rate", "solved_rate", "minimal_rate")))
     first.add_row(f"paper ({PAPER['model']}, no verifier)", str(PAPER["samples"]),
@@ -60,9 +70,9 @@ def _print_summary(summary: dict[str, Any]) -> None:
         final.add_column(col, justify="left" if col.startswith("backend") else "right")
     for name, t in groups.items():
         readers = ", ".join(f"{k} {v}" for k, v in (t.get("understood_by") or {}).items())
-        final.add_row(name, str(t["runs"]), pct(t["executable_rate"]), pct(t["solved_rate"]),
-                      pct(t["minimal_rate"]), pct(t["refused_correctly"]),
-                      f"{t['mean_rounds']:g}", readers or "–")
+        final.add_row(escape(name), str(t["runs"]), pct(t["executable_rate"]),
+                      pct(t["solved_rate"]), pct(t["minimal_rate"]), pct(t["refused_correctly"]),
+                      f"{t['mean_rounds']:g}", escape(readers) or "–")
     console.print(final)
 
     mutated = {n: t["mutation"] for n, t in groups.items() if t.get("mutation")}
@@ -73,14 +83,14 @@ def _print_summary(summary: dict[str, Any]) -> None:
                     "escaped", "caught"):
             caught.add_column(col, justify="left" if col.startswith("backend") else "right")
         for name, m in mutated.items():
-            caught.add_row(name, str(m["answers"]), str(m["parser"]), str(m["verifier"]),
+            caught.add_row(escape(name), str(m["answers"]), str(m["parser"]), str(m["verifier"]),
                            str(m["stopped"]), str(m["read"]), str(m["escaped"]),
                            pct(m["catch_rate"]), style="bold red" if m["escaped"] else None)
         console.print(caught)
         kinds = _table("per mutation kind (all backends)", (
             "kind", "mutated", "parser", "verifier", "stopped", "read", "escaped", "caught"))
         for kind, k in (summary.get("mutation") or {}).get("per_kind", {}).items():
-            kinds.add_row(kind, str(k["answers"]), str(k["parser"]), str(k["verifier"]),
+            kinds.add_row(escape(kind), str(k["answers"]), str(k["parser"]), str(k["verifier"]),
                           str(k["stopped"]), str(k["read"]), str(k["escaped"]),
                           pct(k["catch_rate"]))
         console.print(kinds)
@@ -89,7 +99,7 @@ def _print_summary(summary: dict[str, Any]) -> None:
             "repair calls", "repair tokens"))
         for name, m in mutated.items():
             rep = groups[name]["repair"]
-            repair.add_row(name, str(m["mutated_exchanges"]), str(m["sent_back"]),
+            repair.add_row(escape(name), str(m["mutated_exchanges"]), str(m["sent_back"]),
                            str(m["recovered"]), pct(m["repair_rate"]), str(rep["calls"]),
                            f"{rep['tokens_in']}/{rep['tokens_out']}")
         console.print(repair)
@@ -99,7 +109,7 @@ def _print_summary(summary: dict[str, Any]) -> None:
         "p95 ms"))
     for name, t in groups.items():
         c = t["cost"]
-        cost.add_row(name, str(c["orders"]), f"{c['llm_calls_per_order']:g}",
+        cost.add_row(escape(name), str(c["orders"]), f"{c['llm_calls_per_order']:g}",
                      f"{c['tokens_in_per_order']:.0f}", f"{c['tokens_out_per_order']:.0f}",
                      f"{c['latency_ms_per_order']:.0f}", f"{c['p95_ms']:.0f}")
     console.print(cost)
@@ -108,20 +118,21 @@ def _print_summary(summary: dict[str, Any]) -> None:
     for col in ("tag", "runs", "exec", "solved", "minimal"):
         tags.add_column(col, justify="left" if col == "tag" else "right")
     for tag, t in summary["per_tag"].items():
-        tags.add_row(tag, str(t["runs"]), pct(t["executable_rate"]), pct(t["solved_rate"]),
+        tags.add_row(escape(tag), str(t["runs"]), pct(t["executable_rate"]), pct(t["solved_rate"]),
                      pct(t["minimal_rate"]))
     console.print(tags)
     left = summary.get("left_out")
     if left:
-        console.print(f"[dim]left out of every rate ({left['why']}): "
-                      f"{', '.join(left['cases'])} ({left['runs']} runs)[/]", highlight=False)
+        console.print(f"[dim]left out of every rate ({escape(left['why'])}): "
+                      f"{escape(', '.join(left['cases']))} ({left['runs']} runs)[/]",
+                      highlight=False)
     bad = [c for c in summary["per_case"] if not c.get("example")
            and (c["executable_rate"] < 1 or c["solved_rate"] < 1 or c["minimal_rate"] < 1)]
     if bad:
         console.print(f"[bold]{len(bad)} case(s) not fully executable, solved and minimal:[/]")
         for c in bad[:30]:
-            console.print(f"  [yellow]{c['id']}[/]: {'; '.join(c['reasons'][:3]) or '–'}",
-                          highlight=False)
+            console.print(f"  [yellow]{escape(c['id'])}[/]: "
+                          f"{escape('; '.join(c['reasons'][:3]) or '–')}", highlight=False)
         if len(bad) > 30:
             console.print(f"  … and {len(bad) - 30} more (see --json or --report)")
 
@@ -138,15 +149,15 @@ def _print_disturbances(summary: dict[str, Any]) -> None:
                 "makespan +s", "makespan +%"):
         table.add_column(col, justify="left" if col == "disturbance" else "right")
     for name, k in [*summary["kinds"].items(), ("all", summary["total"])]:
-        table.add_row(name, str(k["cases"]), f"{100 * (k['recovery_rate'] or 0):.0f}%",
+        table.add_row(escape(name), str(k["cases"]), f"{100 * (k['recovery_rate'] or 0):.0f}%",
                       str(k["done"]), num(k["extra_steps"]), num(k["makespan_overhead_s"]),
                       num(k["makespan_overhead_pct"], "%"),
                       style="bold" if name == "all" else None)
     console.print(table)
     for case in summary["cases"]:
         if not case["expected"]:
-            console.print(f"  [yellow]{case['case_id']}[/]: {'; '.join(case['problems'])}",
-                          highlight=False)
+            console.print(f"  [yellow]{escape(case['case_id'])}[/]: "
+                          f"{escape('; '.join(case['problems']))}", highlight=False)
 
 
 def _progress(quiet: bool) -> Any:
@@ -179,7 +190,7 @@ def _run_disturbances(suite: Path | None, backend: str, timeout: float, as_json:
             task = progress.add_task("disturbances", total=len(cases))
 
             def on_case(res: DisturbanceResult) -> None:
-                progress.update(task, advance=1, description=f"{res.case_id} "
+                progress.update(task, advance=1, description=f"{escape(res.case_id)} "
                                 f"{'ok' if res.expected else 'FAIL'}")
 
             results = run_disturbances(cases, backend, timeout_s=timeout, on_case=on_case)
@@ -210,15 +221,17 @@ def register(app: typer.Typer) -> None:
                             "$FLEXPROD_AGENT or planner).")]
         = None,
         mode: Annotated[list[str] | None, typer.Option(
-            "--mode", help="How a model works: understand (it reads the task into an order, "
-                           "the built-in planner plans it) or plan (the paper's: it plans); "
-                           "repeatable, each mode is run and reported apart (default: "
-                           "understand). The planner backend has no mode.")]
+            "--mode", callback=check_mode,
+            help="How a model works: understand (it reads the task into an order, "
+                 "the built-in planner plans it) or plan (the paper's: it plans); "
+                 "repeatable, each mode is run and reported apart (default: "
+                 "understand). The planner backend has no mode.")]
         = None,
         hint: Annotated[str | None, typer.Option(
-            "--hint", help="planner: let the built-in keyword reader help the model (its "
-                           "reading as a hint; in plan mode the reference the plan is "
-                           "checked against); the results say so.")]
+            "--hint", callback=check_hint,
+            help="planner: let the built-in keyword reader help the model (its "
+                 "reading as a hint; in plan mode the reference the plan is "
+                 "checked against); the results say so.")]
         = None,
         samples: Annotated[int, typer.Option("--samples", min=1,
                                              help="Runs per case and backend.")] = 1,
@@ -258,11 +271,6 @@ def register(app: typer.Typer) -> None:
         modes: list[str | None] = [None]
         if mode:
             modes = list(dict.fromkeys(mode))
-        for m in modes:
-            if m not in (None, "understand", "plan"):
-                fail(f"unknown mode {m!r} (use understand or plan)", EXIT_ERROR)
-        if hint not in (None, "planner"):
-            fail(f"unknown hint {hint!r} (use planner)", EXIT_ERROR)
         if disturbances:
             _run_disturbances(suite, backends[0], timeout, as_json)
         try:
@@ -281,7 +289,7 @@ def register(app: typer.Typer) -> None:
                 def on_run(res: RunResult) -> None:
                     ok = res.executable and res.solved and res.minimal
                     progress.update(task, advance=1,
-                                    description=f"{res.group} {res.case_id} "
+                                    description=f"{escape(res.group)} {escape(res.case_id)} "
                                                 f"{'ok' if ok else 'FAIL'}")
 
                 runs = run_bench(cases, description, backends, factory, samples=samples,
@@ -296,7 +304,7 @@ def register(app: typer.Typer) -> None:
         if report is not None:
             path = write_report(report, summary, runs)
             if not as_json:
-                console.print(f"report written to {path}")
+                console.print(f"report written to {path}", highlight=False, markup=False)
         if as_json:
             print_json(summary)
         else:

@@ -14,7 +14,7 @@ import signal
 import socket
 import sys
 from collections.abc import Iterable
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import typer
 from rich.console import Console, ConsoleOptions, RenderableType
@@ -23,17 +23,37 @@ from rich.markup import MarkupError, escape
 from rich.segment import Segment
 from rich.style import Style
 from rich.text import Text
+from typer.core import TyperGroup
+
+if TYPE_CHECKING:
+    from rich.table import Table
+
+try:  # recent typer carries its own copy of click (typer._click)
+    from typer._click import Command, Context
+    from typer._click.exceptions import UsageError
+except ImportError:  # pragma: no cover - older typer runs on click itself
+    from click import Command, Context  # type: ignore[assignment]
+    from click.exceptions import UsageError  # type: ignore[assignment]
 
 from flexprod.errors import FlexprodError
 from flexprod.text_safety import has_unsafe, strip_control
 
-__all__ = ["EXIT_ERROR", "EXIT_FAILED", "EXIT_OK", "EXIT_REFUSED", "SafeConsole", "console",
-           "err_console", "fail", "listen", "print_json", "require_task", "serve_app", "short"]
+__all__ = ["EXIT_ERROR", "EXIT_FAILED", "EXIT_OK", "EXIT_REFUSED", "EXIT_USAGE", "TASK_ECHO",
+           "NumberedGroup", "SafeConsole", "UsageGroup", "check_hint", "check_mode",
+           "check_time_scale", "clip", "console", "err_console", "fail", "listen",
+           "plan_table", "print_json", "require_task", "serve_app", "short", "task_title",
+           "usage_error"]
 
 EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_REFUSED = 2
 EXIT_FAILED = 3
+#: the command line itself is wrong (EX_USAGE of sysexits.h): an unknown option, a missing
+#: argument, a value an option does not take; apart from 2, a refused task
+EXIT_USAGE = 64
+
+#: how much of a task a title or an echo shows (a task may be pages long)
+TASK_ECHO = 200
 
 
 class SafeConsole(Console):
@@ -97,6 +117,100 @@ def fail(error: str | FlexprodError, code: int = EXIT_ERROR) -> NoReturn:
     raise typer.Exit(code)
 
 
+def usage_error(message: str) -> NoReturn:
+    """Exit 64 (EX_USAGE) with ``message``: the command line is wrong, not the input it
+    names (an option's value it does not take, two options that exclude each other)."""
+    fail(message, EXIT_USAGE)
+
+
+class UsageGroup(TyperGroup):
+    """The root command: a usage error anywhere below it (an unknown option or command, a
+    missing argument, a bad choice) exits 64, not click's 2, which is a refused task here."""
+
+    def make_context(self, info_name: str | None, args: list[str],
+                     parent: Context | None = None, **extra: Any) -> Context:
+        """The root's own options (``flexprod --bogus``)."""
+        try:
+            return super().make_context(info_name, args, parent, **extra)
+        except UsageError as exc:
+            exc.exit_code = EXIT_USAGE
+            raise
+
+    def invoke(self, ctx: Context) -> Any:
+        """Every sub-command's (and sub-group's) parsing happens in here."""
+        try:
+            return super().invoke(ctx)
+        except UsageError as exc:
+            exc.exit_code = EXIT_USAGE
+            raise
+
+
+class NumberedGroup(TyperGroup):
+    """A group whose first word, when it is a number, goes to its ``show`` command:
+    ``flexprod order 5 --follow`` is ``flexprod order show 5 --follow``, beside
+    ``flexprod order schema``."""
+
+    def resolve_command(self, ctx: Context, args: list[str]
+                        ) -> tuple[str | None, Command | None, list[str]]:
+        """``show`` with the number as its argument, else the named command."""
+        if args and args[0].isdigit():
+            show = self.get_command(ctx, "show")
+            if show is not None:
+                return "show", show, args
+        return super().resolve_command(ctx, args)
+
+
+def check_time_scale(ctx: typer.Context, value: str | None) -> str | None:
+    """``--time-scale``: instant, realtime or a speed factor; else a usage error (64)."""
+    if value is not None and not ctx.resilient_parsing:
+        from flexprod.plant.clock import TimeScale
+
+        try:
+            TimeScale.parse(value)
+        except ValueError as exc:
+            usage_error(str(exc))
+    return value
+
+
+def check_mode(ctx: typer.Context, value: Any) -> Any:
+    """``--mode`` (one, or a list when repeatable): understand or plan; else a usage error."""
+    if value and not ctx.resilient_parsing:
+        from flexprod.agents.manager import MODES
+
+        for mode in [value] if isinstance(value, str) else value:
+            if mode not in MODES:
+                usage_error(f"unknown mode {mode!r} (modes: {', '.join(MODES)})")
+    return value
+
+
+def check_hint(ctx: typer.Context, value: str | None) -> str | None:
+    """``--hint``: planner; else a usage error."""
+    if value is not None and not ctx.resilient_parsing:
+        from flexprod.agents.manager import HINTS
+
+        if value not in HINTS:
+            usage_error(f"unknown hint {value!r} (hints: {', '.join(HINTS)})")
+    return value
+
+
+def plan_table(title: str | Text,
+               steps: Iterable[tuple[Any, Any, dict[str, Any] | None, Any]]) -> Table:
+    """A process plan as ``plan`` and ``demo`` both show it: number, skill, module, the
+    parameters beside each skill, explanation (title and cells printed as they are: a task
+    or a model's explanation is never read as markup)."""
+    from rich.table import Table
+
+    table = Table(title=Text(title) if isinstance(title, str) else title,
+                  title_justify="left")
+    table.add_column("#", justify="right")
+    for col in ("skill", "module", "params", "explanation"):
+        table.add_column(col)
+    for i, (skill, module, params, explanation) in enumerate(steps, start=1):
+        values = ", ".join(f"{k}={v}" for k, v in (params or {}).items())
+        table.add_row(*(Text(str(cell)) for cell in (i, skill, module, values, explanation)))
+    return table
+
+
 def print_json(data: Any) -> None:
     """Print machine-readable output on stdout, nothing else.
 
@@ -118,6 +232,19 @@ def short(text: str, limit: int = 100) -> str:
     """``text`` cut to ``limit`` characters for a title line (a task may be pages long)."""
     text = " ".join(text.split())
     return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def task_title(task: str) -> str:
+    """A task as a title or an echo shows it: on one line, cut to :data:`TASK_ECHO`."""
+    return short(task, TASK_ECHO)
+
+
+def clip(text: str, task: str | None = None, limit: int = 500) -> str:
+    """A message fit to echo: a long ``task`` quoted in it cut as :func:`task_title` cuts it
+    (the MES quotes the task it received), and the whole cut to ``limit`` characters."""
+    if task and len(" ".join(task.split())) > TASK_ECHO:
+        text = text.replace(repr(task), repr(task_title(task))).replace(task, task_title(task))
+    return short(text, limit) if len(text) > limit else text
 
 
 def listen(host: str, port: int, what: str) -> socket.socket:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import ast
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
-from rich.table import Table
+from rich.markup import escape
 
 from flexprod.cli.access_cmd import (
     AllowHostOpt,
@@ -15,11 +16,23 @@ from flexprod.cli.access_cmd import (
     serve_published,
     start_access,
 )
-from flexprod.cli.common import EXIT_ERROR, console, fail, listen
-from flexprod.errors import FlexprodError
-from flexprod.model.description import PlantDescription, load_description
+from flexprod.cli.common import (
+    EXIT_ERROR,
+    check_time_scale,
+    console,
+    err_console,
+    fail,
+    listen,
+    usage_error,
+)
+from flexprod.errors import DescriptionError, FlexprodError
 
-__all__ = ["plant_app", "register", "summary_table"]
+if TYPE_CHECKING:  # the model is imported when a command reads a plant (--help stays fast)
+    from rich.table import Table
+
+    from flexprod.model.description import ModuleSpec, PlantDescription, SkillSpec
+
+__all__ = ["plant_app", "register", "schema_problems", "skill_problems", "summary_table"]
 
 plant_app = typer.Typer(help="The simulated plant and its REST control services.",
                         no_args_is_help=True)
@@ -27,25 +40,124 @@ plant_app = typer.Typer(help="The simulated plant and its REST control services.
 
 def summary_table(plant: PlantDescription) -> Table:
     """One row per module: kind, components, functionalities, skills, places."""
-    table = Table(title=f"{plant.name} ({plant.id})")
+    from rich.table import Table
+    from rich.text import Text
+
+    table = Table(title=Text(f"{plant.name} ({plant.id})"))
     for col in ("module", "kind", "components", "functionalities", "skills", "places"):
         table.add_column(col)
     for mod in plant.modules:
-        table.add_row(
+        table.add_row(*(Text(cell) for cell in (
             mod.id, mod.kind, str(len(mod.components)), str(len(mod.functionalities)),
-            ", ".join(s.id for s in mod.skills) or "-", str(len(mod.places)),
-        )
+            ", ".join(s.id for s in mod.skills) or "-", str(len(mod.places)))))
     return table
+
+
+def schema_problems(file: Path) -> list[str]:
+    """Every problem pydantic finds in a plant file, each as ``load_description`` words its
+    first one (the file, the path inside it, the fault; a misspelt key before the "missing"
+    one it causes); empty when the file is no YAML mapping or its schema holds."""
+    import yaml
+    from pydantic import ValidationError
+
+    from flexprod.model.description import PlantDescription, _loc_to_path
+    from flexprod.model.yaml_limits import load_yaml_file
+
+    try:
+        data = load_yaml_file(file)
+        PlantDescription.model_validate(data)
+    except (OSError, yaml.YAMLError):
+        return []
+    except ValidationError as exc:
+        out = []
+        for err in sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden"):
+            loc = tuple(x for x in err["loc"] if not (isinstance(x, str) and "[" in x))
+            msg = err["msg"]
+            if err["type"] == "extra_forbidden":
+                msg, loc = f"unknown key {loc[-1]!r}", loc[:-1]
+            out.append(str(DescriptionError(msg, file=str(file),
+                                            path=_loc_to_path(loc, data))))
+        return out
+    return []
+
+
+#: a skill of these kinds brings a workpiece somewhere: one of its calls must move it
+_MOVERS = ("retrieve", "store", "transport", "ship")
+
+
+def skill_problems(plant: PlantDescription, file: Path) -> list[str]:
+    """The skills that add nothing: no effect at all in the calls that realise them, a
+    process (check) skill that names no feature (check) it adds or names one none of its
+    calls adds, a retrieve, store, transport or ship skill none of whose calls moves a
+    workpiece. The planner would plan such a skill for nothing, and the MES would find the
+    promised effect missing on the plant."""
+    return [str(DescriptionError(text, file=str(file),
+                                 path=f"modules[{mi}] ({mod.id}).skills[{si}] ({skill.id})"))
+            for mi, mod in enumerate(plant.modules) for si, skill in enumerate(mod.skills)
+            for text in _adds_nothing(mod, skill)]
+
+
+def _adds_nothing(mod: ModuleSpec, skill: SkillSpec) -> list[str]:
+    from flexprod.model.expressions import parse_effect
+
+    calls = ", ".join(skill.realised_by)
+    effects = [parse_effect(cl.expr) for name in skill.realised_by
+               if (func := mod.functionality(name)) is not None for cl in func.effects]
+    if not effects:
+        return [f"the skill adds nothing: none of its functionalities ({calls}) has an effect"]
+    out = []
+    for kind, declared, function, what in (
+            ("process", skill.adds_features, "add_feature", "feature"),
+            ("check", skill.adds_checks, "add_check", "check")):
+        if skill.kind != kind:
+            continue
+        if not declared:
+            out.append(f"the skill adds nothing: a {kind} skill names the {what}s it adds "
+                       f"(adds_{what}s), and this one names none")
+        made = _constants(effects, function)
+        if made is None:  # a computed argument: it may add any of them
+            continue
+        for name in declared:
+            if name not in made:
+                out.append(f"the skill says it adds the {what} {name!r}, but none of its "
+                           f"functionalities ({calls}) has the effect {function}({name!r})")
+    if skill.kind in _MOVERS and not any(e.function == "move" for e in effects):
+        out.append(f"the skill moves nothing: a {skill.kind} skill brings a workpiece "
+                   f"somewhere, and none of its functionalities ({calls}) has a move() effect")
+    return out
+
+
+def _constants(effects: list[Any], function: str) -> set[str] | None:
+    """The constant arguments of the ``function`` effects (None: one is computed, so any)."""
+    found: set[str] = set()
+    for eff in effects:
+        if eff.function == function:
+            arg = eff.args[0] if eff.args else None
+            if not isinstance(arg, ast.Constant):
+                return None
+            found.add(str(arg.value))
+    return found
 
 
 @plant_app.command("check")
 def check(file: Annotated[Path, typer.Argument(help="the plant description (YAML)")]) -> None:
-    """Validate a plant description; print a summary, or the error and exit with 1."""
+    """Validate a plant description: a summary, or every problem found and exit 1."""
+    from flexprod.model.description import load_description
+
     try:
         plant = load_description(file)
+        problems = skill_problems(plant, file)
     except FlexprodError as exc:
-        fail(exc, EXIT_ERROR)
-    console.print(f"[bold green]OK[/] {file}: {len(plant.modules)} modules, "
+        plant, problems = None, schema_problems(file) or [str(exc)]
+    if problems:
+        for text in problems:
+            err_console.print(f"[bold red]error:[/] {escape(text)}", highlight=False)
+        if len(problems) > 1:
+            err_console.print(f"{len(problems)} problems in {escape(str(file))}",
+                              highlight=False)
+        raise typer.Exit(EXIT_ERROR)
+    assert plant is not None
+    console.print(f"[bold green]OK[/] {escape(str(file))}: {len(plant.modules)} modules, "
                   f"{sum(len(m.skills) for m in plant.modules)} skills, "
                   f"{sum(len(m.functionalities) for m in plant.modules)} functionalities, "
                   f"{len(plant.stock)} workpieces in stock", highlight=False)
@@ -62,7 +174,7 @@ def serve(
         "--module", help="serve only this module (repeatable); without --distributed/--peer "
         "the whole plant is still simulated in this process")] = None,
     time_scale: Annotated[str, typer.Option(
-        help="instant | realtime | a speed factor N")] = "instant",
+        callback=check_time_scale, help="instant | realtime | a speed factor N")] = "instant",
     peer: Annotated[list[str] | None, typer.Option(
         "--peer", help="MODULE=URL of another process owning that module (repeatable); "
         "implies --distributed")] = None,
@@ -80,6 +192,7 @@ def serve(
     cors_origin: CorsOpt = None,
 ) -> None:
     """Run the control services of a simulated plant with uvicorn (behind tokens)."""
+    from flexprod.model.description import load_description
     from flexprod.plant.clock import TimeScale
     from flexprod.plant.distributed import HttpPeers, parse_peers
     from flexprod.plant.disturbances import load_profile
@@ -87,6 +200,8 @@ def serve(
     from flexprod.plant.service import create_control_app
     from flexprod.plant.simulator import SimulatedPlant
 
+    if (peer or distributed) and not module:
+        usage_error("a distributed process needs --module (the modules it owns)")
     try:
         desc = load_description(plant_file)
         profile = load_profile(disturbances) if disturbances is not None else None
@@ -96,8 +211,6 @@ def serve(
         for m in peers:
             if desc.module(m) is None:
                 raise ValueError(f"--peer names unknown module {m!r}")
-        if (peers or distributed) and not module:
-            raise ValueError("a distributed process needs --module (the modules it owns)")
         if peers or distributed:
             sim = SimulatedPlant(desc, time_scale=scale, owned=module,
                                  peers=HttpPeers(peers) if peers else None,
@@ -120,7 +233,7 @@ def serve(
     if profile is not None:
         mode += f"; random disturbances at rate {profile.rate:g}, seed {profile.seed}"
     console.print(f"serving {desc.name} ({served}; {mode}; time scale {scale}) on "
-                  f"http://{host}:{port}", highlight=False)
+                  f"http://{host}:{port}", highlight=False, markup=False)
     serve_published(app, sock, access, "plant", host, port)
 
 

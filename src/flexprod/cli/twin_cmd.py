@@ -16,7 +16,7 @@ from flexprod.cli.access_cmd import (
     serve_published,
     start_access,
 )
-from flexprod.cli.common import console, fail, listen, print_json
+from flexprod.cli.common import console, fail, listen, print_json, usage_error
 from flexprod.errors import FlexprodError
 
 if TYPE_CHECKING:
@@ -65,22 +65,32 @@ def serve(
     sock = listen(host, port, "AAS server")
     console.print(f"serving the AAS of {len(env.shells)} shells, {len(env.submodels)} submodels "
                   f"on http://{host}:{port}{prefix} (control services: {control_url})",
-                  highlight=False)
+                  highlight=False, markup=False)
     serve_published(app, sock, access, "aas", host, port)
+
+
+#: the format an export's file name asks for
+FORMAT_OF = {".json": "json", ".xml": "xml", ".aasx": "aasx"}
 
 
 @twin_app.command("export")
 def export(
-    out: Annotated[Path, typer.Argument(help="the file to write")],
-    fmt: Annotated[str, typer.Option("--format", help="json, aasx or xml")] = "json",
+    out: Annotated[Path, typer.Argument(help="the file to write (.json, .xml or .aasx)")],
+    fmt: Annotated[str | None, typer.Option(
+        "--format", help="json, aasx or xml (default: from the file's extension)")] = None,
     plant: PlantOpt = None,
     control_url: ControlOpt = "http://127.0.0.1:5010",
 ) -> None:
-    """Write the plant's twin to an AAS file (JSON, AASX or XML)."""
+    """Write the plant's twin to an AAS file (JSON, AASX or XML, as its extension says)."""
     from flexprod.twin.export import export_twin
 
+    if fmt is None:
+        fmt = FORMAT_OF.get(out.suffix.lower())
+        if fmt is None:
+            usage_error(f"cannot tell the format of {out.name!r} from its extension: name the "
+                        "file .json, .xml or .aasx, or give --format json|xml|aasx")
     if fmt not in ("json", "aasx", "xml"):
-        fail(f"unknown format {fmt!r} (json, aasx, xml)")
+        usage_error(f"unknown format {fmt!r} (json, aasx, xml)")
     if not out.parent.is_dir():
         fail(f"cannot write {out}: the folder {out.parent} does not exist")
     try:
@@ -88,7 +98,8 @@ def export(
         export_twin(env, out, fmt)  # type: ignore[arg-type]
     except FlexprodError as exc:
         fail(exc)
-    typer.echo(f"wrote {len(env.shells)} shells, {len(env.submodels)} submodels to {out}")
+    typer.echo(f"wrote {len(env.shells)} shells, {len(env.submodels)} submodels to {out} "
+               f"({fmt})")
 
 
 @twin_app.command()
