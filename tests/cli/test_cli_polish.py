@@ -316,6 +316,25 @@ def test_plant_check_lists_every_problem(raw: dict[str, Any], tmp_path: Path) ->
     assert "more problem" not in res.output and f"3 problems in {path}" in res.output
 
 
+def test_plant_check_lists_every_dangling_reference(raw: dict[str, Any],
+                                                    tmp_path: Path) -> None:
+    """A file whose form is right: each reference to nothing is listed, not the first."""
+    data = copy.deepcopy(raw)
+    data["modules"][1]["skills"][0]["realised_by"] = ["check_raw_materal"]
+    data["stock"][0]["material"] = "gold"
+    data["stock"][1]["location"]["module"] = "storage_9"  # and the pieces after it still count
+    data["stock"][2]["shape"] = "disc"
+    path = _write(data, tmp_path / "refs.yaml")
+    res = runner.invoke(app, ["plant", "check", str(path)], env={"COLUMNS": "300"})
+    assert res.exit_code == 1
+    lines = [line for line in res.output.splitlines() if line.startswith("error:")]
+    assert [line.split(": ")[2].split(" ")[0] for line in lines] == [
+        "modules[1]", "stock[0]", "stock[1]", "stock[2]"], res.output
+    assert "no functionality 'check_raw_materal'" in lines[0]
+    assert "unknown material 'gold'" in lines[1] and "unknown module 'storage_9'" in lines[2]
+    assert "unknown shape 'disc'" in lines[3] and f"4 problems in {path}" in res.output
+
+
 def test_a_skill_that_adds_nothing_fails_plant_check(raw: dict[str, Any],
                                                       tmp_path: Path) -> None:
     data = copy.deepcopy(raw)

@@ -81,6 +81,23 @@ def schema_problems(file: Path) -> list[str]:
     return []
 
 
+def reference_texts(file: Path) -> list[str]:
+    """Every dangling reference of a file whose form is right (a file that does not even
+    parse has none to list: its own error says why)."""
+    import yaml
+    from pydantic import ValidationError
+
+    from flexprod.model.description import PlantDescription, reference_problems
+    from flexprod.model.yaml_limits import YamlLimitError, load_yaml_file
+
+    try:
+        plant = PlantDescription.model_validate(load_yaml_file(file))
+    except (OSError, ValueError, ValidationError, FlexprodError, yaml.YAMLError,
+            YamlLimitError):
+        return []
+    return [str(p) for p in reference_problems(plant, file=str(file))]
+
+
 #: a skill of these kinds brings a workpiece somewhere: one of its calls must move it
 _MOVERS = ("retrieve", "store", "transport", "ship")
 
@@ -148,7 +165,7 @@ def check(file: Annotated[Path, typer.Argument(help="the plant description (YAML
         plant = load_description(file)
         problems = skill_problems(plant, file)
     except FlexprodError as exc:
-        plant, problems = None, schema_problems(file) or [str(exc)]
+        plant, problems = None, schema_problems(file) or reference_texts(file) or [str(exc)]
     if problems:
         for text in problems:
             err_console.print(f"[bold red]error:[/] {escape(text)}", highlight=False)

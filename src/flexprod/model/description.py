@@ -16,6 +16,7 @@ import ast
 import math
 import reprlib
 import string
+from collections.abc import Callable
 from collections.abc import Set as AbstractSet
 from pathlib import Path
 from typing import Any, Literal
@@ -51,6 +52,7 @@ __all__ = [
     "load_description",
     "parse_description",
     "reference_plant_path",
+    "reference_problems",
     "yaml_problem",
 ]
 
@@ -389,6 +391,23 @@ def check_references(plant: PlantDescription, *, file: str = "<memory>") -> None
     def fail(path: str, msg: str) -> None:
         raise DescriptionError(msg, file=file, path=path)
 
+    _walk_references(plant, fail)
+
+
+def reference_problems(plant: PlantDescription, *, file: str = "<memory>"
+                       ) -> list[DescriptionError]:
+    """Every dangling reference of ``plant``, in file order (``plant check`` lists them all)."""
+    found: list[DescriptionError] = []
+
+    def note(path: str, msg: str) -> None:
+        found.append(DescriptionError(msg, file=file, path=path))
+
+    _walk_references(plant, note)
+    return found
+
+
+def _walk_references(plant: PlantDescription, fail: Callable[[str, str], None]) -> None:
+    """Call ``fail(path, message)`` for each dangling reference; it may raise or go on."""
     materials = set(plant.material_names)
     features = {f.name for f in plant.features}
     checks = {c.name for c in plant.checks}
@@ -504,7 +523,7 @@ def check_references(plant: PlantDescription, *, file: str = "<memory>") -> None
         holder = plant.module(wp.location.module)
         if holder is None:
             fail(f"{wpath}.location.module", f"unknown module {wp.location.module!r}")
-            return
+            continue
         if holder.id not in place_names:  # once per module: a stock may be thousands long
             place_names[holder.id] = {p.name for p in holder.places}
         if wp.location.place not in place_names[holder.id]:
@@ -623,7 +642,10 @@ def _check_expr(src: str, scope: AbstractSet[str], targets: AbstractSet[str], fa
 
 
 def _check_terms(src: str, features: set[str], checks: set[str], fail: Any, path: str) -> None:
-    eff = parse_effect(src)
+    try:
+        eff = parse_effect(src)
+    except ExpressionError:
+        return  # _check_expr has reported it
     if eff.function in ("add_feature", "add_check") and eff.args:
         arg = eff.args[0]
         if isinstance(arg, ast.Constant):
