@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import jsonschema
 from pydantic import ValidationError
 
 from flexprod.agents.backends import Backend
+
+if TYPE_CHECKING:  # imported where a model's answer is read: not on every command's start
+    import jsonschema
 from flexprod.agents.parsing import extract_json
 from flexprod.agents.prompts import embedded_order_schema, input_text, repair_prompt
 from flexprod.agents.understand import Understanding, understand
@@ -109,6 +111,8 @@ class ModelReader:
         self.first: str | None = None  # "understood", "refused" or "unreadable"
 
     def read(self, text: str, twin: TwinPlant, state: PlantState) -> Understanding:
+        import jsonschema
+
         schema = understand_schema(twin)
         validator = jsonschema.Draft202012Validator(schema)
         hint = None
