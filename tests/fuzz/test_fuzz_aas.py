@@ -65,7 +65,9 @@ def flatmap_path_parameters(context: Any, path_parameters: dict[str, Any] | None
 
 
 def _no_server_error(ctx: Any, response: Any, case: Any) -> None:
-    assert response.status_code < 500, (
+    # 501 is the spec's "not implemented", declared for asynchronous invocation
+    declared = response.status_code == 501 and "/invoke-async" in case.path
+    assert response.status_code < 500 or declared, (
         f"server error {response.status_code}: {response.content[:500]!r}")
 
 

@@ -58,6 +58,9 @@ PROFILES = [
 # IDTA 01002 3.0 §11.3: the environment as JSON, XML or an AASX package
 _AASX = "application/asset-administration-shell-package+xml"
 _SERIALIZATION_TYPES = ("application/json", "application/xml", _AASX)
+#: the spec's answer for an operation a server does not offer
+_NOT_IMPLEMENTED: dict[int | str, dict[str, Any]] = {
+    501: {"description": "not implemented: this server invokes synchronously only"}}
 
 
 # --- query parameters ------------------------------------------------------------------------
@@ -366,8 +369,8 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
                 "messages": messages,
                 "outputArguments": [{"value": ser.to_json(o)} for o in outputs]}
 
-    @sub.post("/submodel-elements/{path}/invoke-async")
-    @sub.post("/submodel-elements/{path}/invoke-async/$value")
+    @sub.post("/submodel-elements/{path}/invoke-async", responses=_NOT_IMPLEMENTED)
+    @sub.post("/submodel-elements/{path}/invoke-async/$value", responses=_NOT_IMPLEMENTED)
     async def invoke_async(path: str, sm: SubmodelDep) -> JSONResponse:
         operation_at(sm, path)  # an unknown element is still a 404
         return JSONResponse(result_body(501, "asynchronous invocation is not implemented: "
