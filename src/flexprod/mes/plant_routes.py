@@ -38,9 +38,11 @@ _FAULT_BODY = Body(description="a fault as the plant takes it (POST /faults of t
 
 
 async def plant_view(mes: Mes) -> dict[str, Any]:
-    """The layout and live status of every module, and the last event number."""
+    """The layout and live status of every module, and the last event number. The statuses
+    come from the MES's mirror of the plant: one read of the event log and a status read of
+    only the modules something happened to since."""
     d = mes.twin.description
-    statuses = await mes.plant.statuses()
+    statuses = await mes.mirror.bodies()
     events = await _events(mes, 0, last=1)
     return {
         "plant": d.id, "name": d.name,
