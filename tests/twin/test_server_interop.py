@@ -79,3 +79,16 @@ def test_options_says_which_methods_a_resource_has(api: TestClient) -> None:
                          "move_dock.Invoke/invoke")
     assert invoke.status_code == 204 and "POST" in invoke.headers["allow"].split(", ")
     assert api.options("/no/such/route").status_code == 404
+
+
+def test_the_root_says_what_the_server_is(api: TestClient) -> None:
+    """It was a 404 (issue 14): a browser goes to the API's documentation, a program learns
+    where the shells, the submodels and the registry are."""
+    index = api.get("/")
+    assert index.status_code == 200
+    body = index.json()
+    assert body["profiles"] == PROFILES and body["shells"] == "/shells"
+    assert api.get(body["shell_descriptors"]).status_code == 200
+    browser = api.get("/", headers={"Accept": "text/html"}, follow_redirects=False)
+    assert browser.status_code == 303 and browser.headers["location"] == "/docs"
+    assert "swagger-ui" in api.get("/docs").text

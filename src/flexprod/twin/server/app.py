@@ -28,7 +28,7 @@ from typing import Annotated, Any
 import httpx
 from basyx.aas import model
 from fastapi import APIRouter, Depends, FastAPI, Query, Request
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import JSONResponse, RedirectResponse, Response
 
 from flexprod.errors import TwinNotFoundError, TwinRequestError
 from flexprod.security.guard import AccessConfig, install_guard
@@ -153,7 +153,19 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
             data["submodels"] = [refs[i] for i in order if i in refs]
         return data
 
-    # description, serialization ---------------------------------------------------------
+    # what this server is, description, serialization ------------------------------------
+    @root.get("/", include_in_schema=False)
+    def index(request: Request) -> Response:
+        """A browser goes to the API's documentation; a program gets where things are."""
+        if "text/html" in request.headers.get("accept", ""):
+            return RedirectResponse("/docs", status_code=303)
+        base = "/" + prefix.strip("/") if prefix.strip("/") else ""
+        return JSONResponse({"service": title, "api": "AAS API v3.0 (IDTA 01002)",
+                             "profiles": PROFILES, "shells": f"{base}/shells",
+                             "submodels": f"{base}/submodels",
+                             "shell_descriptors": f"{base}/shell-descriptors",
+                             "serialization": f"{base}/serialization", "docs": "/docs"})
+
     @root.get("/description")
     def get_description() -> dict[str, Any]:
         return {"profiles": PROFILES}
