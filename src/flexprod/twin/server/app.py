@@ -142,6 +142,7 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
     install_error_handlers(app)
     app.add_middleware(HeadAndOptions)
     install_guard(app, access, aas_policy, error_body=_guard_error)
+    base = "/" + prefix.strip("/") if prefix.strip("/") else ""
     root = APIRouter()
     sub = APIRouter()
 
@@ -159,7 +160,6 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
         """A browser goes to the API's documentation; a program gets where things are."""
         if "text/html" in request.headers.get("accept", ""):
             return RedirectResponse("/docs", status_code=303)
-        base = "/" + prefix.strip("/") if prefix.strip("/") else ""
         return JSONResponse({"service": title, "api": "AAS API v3.0 (IDTA 01002)",
                              "profiles": PROFILES, "shells": f"{base}/shells",
                              "submodels": f"{base}/submodels",
@@ -420,7 +420,6 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
     def get_cd(cd_id: str) -> Any:
         return ser.to_json(store.concept_description(_id(cd_id)))
 
-    base = "/" + prefix.strip("/") if prefix.strip("/") else ""
     # literal routes (/submodels/$metadata) before the parametrised ones (/submodels/{id})
     app.include_router(root, prefix=base)
     app.include_router(registry_router(base), prefix=base)
