@@ -13,6 +13,9 @@
                                       a held order's workpiece goes back to storage first)
     POST /orders/{id}/approve         an order that awaits approval (planned, its plan shown)
                                       runs; cancel discards it
+    POST /plans                       {"task", "workpiece"?} or {"order": {...}}: the verified
+                                      plan(s) the manager would make now, or the refusal and
+                                      its reason; nothing is stored, claimed or run
     POST /orders/{id}/recover         a held order: finish it from the live state if the
                                       plant can, else bring its workpiece back to storage
     POST /{module}/skills/{skill_id}  params in the body: the module's operator agent plans
@@ -21,6 +24,7 @@
     GET  /plant, /plant/events, /plant/stream, /plant/faults
                                       the plant through the twin (:mod:`.plant_routes`)
     GET  /                            what this MES serves (twin, backend, modules)
+    GET  /whoami                      the caller's token name and role
 
 Errors become HTTP here, in one place, from the flexprod error tree, always as
 ``{"error": {"type", "message"}}``: 400 (a Host not served), 401 (no or a wrong token), 403
@@ -42,6 +46,7 @@ from fastapi.responses import JSONResponse, RedirectResponse
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from flexprod.agents.types import ProcessPlan
 from flexprod.console.routes import install_console
 from flexprod.errors import (
     ExecutionError,
@@ -59,7 +64,8 @@ from flexprod.security.policies import mes_policy
 from flexprod.security.strict_json import MAX_INT
 from flexprod.webdocs import create_app_with_offline_docs
 
-__all__ = ["ERROR_STATUS", "MAX_TASK_CHARS", "OrderRequest", "create_mes_app"]
+__all__ = ["ERROR_STATUS", "MAX_TASK_CHARS", "OrderRequest", "PlanRequest", "create_mes_app",
+           "plans_answer"]
 
 #: the longest task text accepted: pages of prose are not an order, and every agent call
 #: and prompt grows with it
@@ -98,6 +104,34 @@ class OrderRequest(BaseModel):
 
 
 _PARAMS_BODY = Body(default=None, description="the skill's parameters")
+
+
+class PlanRequest(BaseModel):
+    """The body of ``POST /plans``: an order as ``POST /orders`` takes it, to plan only."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    task: str | None = OrderRequest.model_fields["task"]
+    order: Order | None = OrderRequest.model_fields["order"]
+    workpiece: str | None = OrderRequest.model_fields["workpiece"]
+
+    @model_validator(mode="after")
+    def _one_way_in(self) -> PlanRequest:
+        if (self.task is None) == (self.order is None):
+            raise ValueError("give either 'task' or 'order'")
+        return self
+
+
+def plans_answer(plans: list[ProcessPlan]) -> dict[str, Any]:
+    """The answer of ``POST /plans``: the outcome and the order as understood once, then each
+    workpiece's verified steps."""
+    first = plans[0]
+    return {"outcome": first.outcome, "reason": first.reason, "kind": first.kind,
+            "violations": first.violations, "backend": first.backend,
+            "order": first.order.model_dump(mode="json") if first.order else None,
+            "plans": [{"workpiece": p.workpiece, "target_features": p.target_features,
+                       "steps": [s.model_dump(mode="json") for s in p.steps]}
+                      for p in plans if p.outcome == "planned"]}
 
 
 class ErrorDetail(BaseModel):
@@ -204,6 +238,14 @@ def _system_routes(app: FastAPI, mes: Mes) -> None:
                 "modules": {m.id: [s.id for s in m.skills]
                             for m in mes.twin.description.modules}}
 
+    @app.get("/whoami", responses=_answers())
+    async def whoami(request: Request) -> dict[str, Any]:
+        """Who the caller's token says it is (a client shows its user the role it acts in)."""
+        who = principal_of(request)
+        if who is None:  # an open service (tests in one process): anyone is admin
+            return {"name": None, "role": "admin"}
+        return {"name": who.name, "role": who.role.value}
+
     @app.get("/stats", responses=_answers())
     async def stats() -> dict[str, Any]:
         """Orders per state, calls sent, the plant time they span, who holds which module."""
@@ -225,6 +267,11 @@ def _order_routes(app: FastAPI, mes: Mes) -> None:
     async def submit(body: OrderRequest, request: Request) -> dict[str, Any]:
         return _brief(await mes.submit(body.task, body.workpiece, body.order,
                                        requested_by=_who(request), approval=body.approval))
+
+    @app.post("/plans", responses=_answers(*_WRITE, 502))
+    async def preview(body: PlanRequest) -> dict[str, Any]:
+        """Plan without ordering: the manager's verified plan, or its refusal and reason."""
+        return plans_answer(await mes.preview(body.task, body.workpiece, body.order))
 
     @app.get("/orders/schema", responses=_answers())
     async def schema() -> dict[str, Any]:

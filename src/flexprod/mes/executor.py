@@ -262,6 +262,40 @@ class Mes:
         self._spawn(order_id)
         return self.store.order(order_id)
 
+    async def preview(self, task: str | None, workpiece: str | None = None,
+                      order: Order | None = None) -> list[ProcessPlan]:
+        """What the manager would plan for this order now, verified against the twin and
+        the live plant, without storing or claiming anything: the plan someone (a person, an
+        MCP host) looks at before submitting. A refusal is a plan with outcome ``refused``."""
+        if not self._started:
+            raise MesError("the MES is not started")
+        data = None
+        if order is not None:
+            order = check_order(order, self.twin.description)
+            data = order.model_dump(mode="json")
+            task = task or order.task or order_text(self.twin.description, order)
+        if task is None or not task.strip():
+            raise MesError("an order needs a task text or an order")
+        task = task.strip()
+        live = await self.mirror.state()
+        claimed = self.store.claimed_workpieces()
+        if workpiece is not None and (workpiece in claimed or workpiece not in live.workpieces):
+            why = "another order works on it" if workpiece in claimed else "it is not in the plant"
+            return [ProcessPlan(outcome="refused", task=task, kind="stock",
+                                reason=f"workpiece {workpiece} is not available ({why})")]
+        held = self.store.claimed_workpieces(states=STUCK)
+        view = planning_view(live, claimed - held, workpiece)
+        down = modules_down(await self.mirror.bodies(sync=False), StepFailure(""))
+        row = {"task": task, "order": data, "kind": "order"}
+        try:
+            return await self._agent(self._plan_order, row, view, held, down,
+                                     long=len(task) > _LONG_TASK_CHARS)
+        except PlanRefused as exc:
+            return [ProcessPlan(outcome="refused", task=task, reason=exc.reason,
+                                violations=exc.violations)]
+        except AgentError as exc:
+            raise MesError(f"the manager agent failed: {exc}") from exc
+
     async def approve(self, order_id: int, *, by: str | None = None) -> dict[str, Any]:
         """Let an order that awaits approval run (MesError if it needs none or has ended)."""
         order = self.store.order(order_id)

@@ -26,7 +26,7 @@ __all__ = ["aas_policy", "mes_policy", "plant_policy"]
 
 _READ = frozenset({"GET", "HEAD", "OPTIONS"})
 _FUNCTIONALITY = re.compile(r"^/[^/]+/functionalities/[^/]+/?$")
-_MES_OPERATOR = re.compile(r"^/(orders/?|orders/[^/]+/(cancel|recover|approve)/?|"
+_MES_OPERATOR = re.compile(r"^/(orders/?|plans/?|orders/[^/]+/(cancel|recover|approve)/?|"
                            r"[^/]+/skills/[^/]+/?)$")
 _INVOKE = re.compile(r"/submodel-elements/.+/invoke(/\$value)?/?$")
 
