@@ -24,6 +24,9 @@ FORBIDDEN = {
     "agents": ["flexprod.plant", "flexprod.mes", "flexprod.cli", "flexprod.bench",
                "flexprod.stack"],
     "mes": ["flexprod.plant", "flexprod.cli", "flexprod.bench", "flexprod.stack"],
+    # a client of the MES's API: it never holds the plant, the MES or a plant URL
+    "mcp_server": ["flexprod.plant", "flexprod.mes", "flexprod.cli", "flexprod.bench",
+                   "flexprod.stack"],
 }
 
 

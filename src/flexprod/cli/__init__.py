@@ -16,6 +16,7 @@ from flexprod.cli import (
     agent_cmd,
     bench_cmd,
     console_cmd,
+    mcp_cmd,
     mes_cmd,
     plant_cmd,
     twin_cmd,
@@ -58,8 +59,8 @@ def version() -> None:
     typer.echo(__version__)
 
 
-for _module in (plant_cmd, twin_cmd, agent_cmd, mes_cmd, watch_cmd, console_cmd, bench_cmd,
-                access_cmd):
+for _module in (plant_cmd, twin_cmd, agent_cmd, mes_cmd, watch_cmd, console_cmd, mcp_cmd,
+                bench_cmd, access_cmd):
     _module.register(app)
 
 

@@ -81,8 +81,8 @@ ERROR_STATUS: list[tuple[type[FlexprodError], int, str]] = [
 ]
 
 
-class OrderRequest(BaseModel):
-    """The body of ``POST /orders``."""
+class PlanRequest(BaseModel):
+    """The body of ``POST /plans``: an order, in words or as data, to plan only."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -92,34 +92,23 @@ class OrderRequest(BaseModel):
                                 "/orders/schema gives its JSON Schema for this plant)")
     workpiece: str | None = Field(default=None, min_length=1, max_length=200,
                                   description="the workpiece to use (optional)")
-    approval: Literal["auto", "manual"] | None = Field(
-        default=None, description="manual: once planned, the order waits for POST "
-        "/orders/{id}/approve (an MES started with --approve manual makes every order wait)")
-
-    @model_validator(mode="after")
-    def _one_way_in(self) -> OrderRequest:
-        if (self.task is None) == (self.order is None):
-            raise ValueError("give either 'task' or 'order'")
-        return self
-
-
-_PARAMS_BODY = Body(default=None, description="the skill's parameters")
-
-
-class PlanRequest(BaseModel):
-    """The body of ``POST /plans``: an order as ``POST /orders`` takes it, to plan only."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    task: str | None = OrderRequest.model_fields["task"]
-    order: Order | None = OrderRequest.model_fields["order"]
-    workpiece: str | None = OrderRequest.model_fields["workpiece"]
 
     @model_validator(mode="after")
     def _one_way_in(self) -> PlanRequest:
         if (self.task is None) == (self.order is None):
             raise ValueError("give either 'task' or 'order'")
         return self
+
+
+class OrderRequest(PlanRequest):
+    """The body of ``POST /orders``: what ``POST /plans`` takes, and how it is approved."""
+
+    approval: Literal["auto", "manual"] | None = Field(
+        default=None, description="manual: once planned, the order waits for POST "
+        "/orders/{id}/approve (an MES started with --approve manual makes every order wait)")
+
+
+_PARAMS_BODY = Body(default=None, description="the skill's parameters")
 
 
 def plans_answer(plans: list[ProcessPlan]) -> dict[str, Any]:

@@ -5,9 +5,12 @@ service            viewer                      operator                        a
 =================  ==========================  ==============================  ============
 plant control      GET anything                POST /{m}/functionalities/{f}   /faults,
                                                                                /admin/*
-MES                GET anything                POST /orders, /orders/{id}/*,   /plant/faults
-                                               /{m}/skills/{s}
+MES                GET anything                POST /orders, /plans,           /plant/faults
+                                               /orders/{id}/*, /{m}/skills/{s}
 AAS server         GET anything                POST …/invoke, …/invoke/$value  —
+MCP server         /mcp (each tool's request   —                               —
+                   to the MES is checked there
+                   with the same token)
 =================  ==========================  ==============================  ============
 
 ``/_peer/*`` of a distributed plant needs ``peer`` (or ``admin``). The console's sign-in page,
@@ -22,7 +25,7 @@ import re
 
 from flexprod.security.tokens import Role
 
-__all__ = ["aas_policy", "mes_policy", "plant_policy"]
+__all__ = ["aas_policy", "mcp_policy", "mes_policy", "plant_policy"]
 
 _READ = frozenset({"GET", "HEAD", "OPTIONS"})
 _FUNCTIONALITY = re.compile(r"^/[^/]+/functionalities/[^/]+/?$")
@@ -60,3 +63,9 @@ def aas_policy(method: str, path: str) -> Role:
     if method == "POST" and _INVOKE.search(path):
         return Role.OPERATOR
     return Role.ADMIN
+
+
+def mcp_policy(method: str, path: str) -> Role:
+    """A viewer may use the MCP endpoint; what each tool may do is the MES's to decide, with
+    the same token (a viewer's submit is refused there, with the reason)."""
+    return Role.VIEWER
