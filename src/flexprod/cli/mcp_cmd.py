@@ -49,6 +49,19 @@ def _own_stack(plant: Path | None, time_scale: str, agent: str | None, db: Path 
     return urls.mes_url, stack
 
 
+def _audit_to_stderr() -> None:
+    """One plain line per tool call on stderr (an MCP host keeps it in the server's log)."""
+    import logging
+    import sys
+
+    log = logging.getLogger("flexprod.audit")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+    log.propagate = False
+
+
 def _serve(link: MesLink, approval: Literal["auto", "manual"], audit: Path | None,
            http: bool, host: str, port: int, access: ServiceAccess | None) -> None:
     import anyio
@@ -58,6 +71,7 @@ def _serve(link: MesLink, approval: Literal["auto", "manual"], audit: Path | Non
     from flexprod.mcp_server.server import create_mcp_server
 
     server = create_mcp_server(link, approval=approval, audit=Audit(audit))
+    _audit_to_stderr()
     if not http:
         anyio.run(server.run_stdio_async)
         return

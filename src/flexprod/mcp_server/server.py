@@ -153,7 +153,7 @@ def create_mcp_server(link: MesLink, *, approval: Approval = "manual",
         yield {}
 
     server: MCPServer = MCPServer(
-        name="flexprod", title="flexprod plant", lifespan=lifespan,
+        name="flexprod", title="flexprod plant", lifespan=lifespan, log_level="WARNING",
         instructions="A modular production plant run by flexprod's MES. Start with overview; "
         "plan a task before you submit it; submitted orders run only after a person approves "
         "them (unless the server says otherwise); follow them with order_status.")
