@@ -40,6 +40,7 @@ from flexprod.mcp_server.twin_cache import TwinCache
 __all__ = ["Approval", "PlantTools", "create_mcp_server"]
 
 Approval = Literal["auto", "manual"]
+_PLAN_TIMEOUT_S = 600.0
 _READ = ToolAnnotations(read_only_hint=True, open_world_hint=False)
 _SETTLED = ("awaiting_approval", "running", "waiting", "done", "failed", "refused", "held",
             "cancelled")
@@ -90,7 +91,9 @@ class PlantTools:
         return overview(twin.description, plant)
 
     async def plan(self, ctx: Context, tool: str, body: dict[str, Any]) -> dict[str, Any]:
-        answer = await self.call(ctx, tool, body, "POST", "/plans", json=body)
+        # a model behind the MES may take minutes to plan
+        answer = await self.call(ctx, tool, body, "POST", "/plans", json=body,
+                                 timeout=_PLAN_TIMEOUT_S)
         return answer if isinstance(answer, dict) else {"answer": answer}
 
     async def submit(self, ctx: Context, body: dict[str, Any]) -> dict[str, Any]:
@@ -103,6 +106,9 @@ class PlantTools:
             out["next"] = (f"order {made['id']} is planned and waits for a person's approval "
                            f"(the MES's console, or `flexprod approve {made['id']}`); follow "
                            "it with order_status")
+        elif detail.get("state") in ("received", "planned"):
+            out["next"] = (f"order {made['id']} is still being planned; follow it with "
+                           "order_status")
         return out
 
     async def _settled(self, order_id: int, token: str | None, timeout_s: float = 30.0
