@@ -11,6 +11,12 @@ in-process token of their own.
 
     with Stack(time_scale="100") as stack:
         print(stack.urls.mes_url)
+
+With ``protocol="opcua"`` the control app also serves the modules over OPC UA (in its own
+event loop: the simulator's locks belong to it) and the twin is built with the OPC UA
+addresses, so every functionality, status and events address the MES holds is
+``opc.tcp://``: a plant whose modules speak only OPC UA (the disturbance service of the
+simulator stays REST).
 """
 
 from __future__ import annotations
@@ -44,11 +50,15 @@ from flexprod.security.hosts import ControlHosts
 from flexprod.security.startup import ServiceAccess, service_access
 from flexprod.twin.builder import build_twin
 from flexprod.twin.client import TwinClient
+from flexprod.twin.interfaces import OpcUaAddress
 from flexprod.twin.server import TwinStore, create_aas_app
 from flexprod.twin.view import TwinPlant
 
 __all__ = ["ServerThread", "Stack", "StackUrls", "build_mes", "call_timeout_for", "free_port",
            "read_twin"]
+
+
+Protocol = Literal["rest", "opcua"]
 
 
 @dataclass(frozen=True)
@@ -57,10 +67,12 @@ class StackUrls:
     aas_url: str
     mes_url: str
     db_path: str
+    opcua_url: str = ""  # the OPC UA endpoint, with protocol "opcua"
 
     def as_dict(self) -> dict[str, str]:
-        return {"control": self.control_url, "aas": self.aas_url, "mes": self.mes_url,
+        urls = {"control": self.control_url, "aas": self.aas_url, "mes": self.mes_url,
                 "database": self.db_path}
+        return urls | ({"opcua": self.opcua_url} if self.opcua_url else {})
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -161,7 +173,12 @@ class Stack:
                  plant_state: str | Path | None = None,
                  access: ServiceAccess | None = None, aas_anonymous_read: bool = False,
                  mode: str | None = None, hint: str | None = None,
-                 approval: Literal["auto", "manual"] = "auto") -> None:
+                 approval: Literal["auto", "manual"] = "auto", protocol: Protocol = "rest",
+                 opcua_port: int = 0) -> None:
+        if protocol not in ("rest", "opcua"):
+            raise MesError(f"protocol {protocol!r}: expected rest or opcua")
+        self.protocol: Protocol = protocol
+        self.opcua_port = opcua_port
         self.description = load_description(plant)
         self.approval = approval  # manual: every order waits for its approval
         self.time_scale = time_scale
@@ -199,10 +216,19 @@ class Stack:
     def start(self) -> StackUrls:
         access = self.access.access
         try:
-            control = ServerThread(create_control_app(self.plant, access=access), self.host,
-                                   self._ports[0], "plant control services").start()
+            control_app = create_control_app(self.plant, access=access)
+            opcua: OpcUaAddress | None = None
+            if self.protocol == "opcua":  # started and stopped by the control app's lifespan
+                from flexprod.plant.opcua import serve_opcua  # asyncua: only when asked
+
+                server = serve_opcua(control_app, self.plant, host=self.host,
+                                     port=self.opcua_port or free_port(self.host),
+                                     access=access)
+                opcua = OpcUaAddress(server.endpoint, server.namespace_uri)
+            control = ServerThread(control_app, self.host, self._ports[0],
+                                   "plant control services").start()
             self._servers.append(control)
-            env = build_twin(self.description, control.url)
+            env = build_twin(self.description, control.url, opcua=opcua)
             aas_app = create_aas_app(TwinStore(env), control_auth=self._internal,
                                      access=self.access.for_aas(self._aas_anonymous_read))
             aas = ServerThread(aas_app, self.host, self._ports[1], "AAS server").start()
@@ -210,7 +236,7 @@ class Stack:
             mes_url = ""
             if self.with_mes:
                 # the plant it started is the only one the MES may reach
-                hosts = ControlHosts.of_urls([control.url])
+                hosts = ControlHosts.of_urls([control.url, *([opcua.endpoint] if opcua else [])])
                 self.twin = read_twin(aas.url, auth=self._internal, control_hosts=hosts)
                 config = MesConfig(call_timeout_s=call_timeout_for(self.description,
                                                                    self.time_scale),
@@ -221,13 +247,15 @@ class Stack:
                                    self._ports[2], "MES").start()
                 self._servers.append(mes)
                 mes_url = mes.url
-            self.access.publish("flexprod", [u for u in (mes_url, aas.url, control.url) if u])
+            self.access.publish("flexprod", [u for u in (mes_url, aas.url, control.url,
+                                                         opcua.endpoint if opcua else "") if u])
         except (FlexprodError, OSError):
             self.stop()
             raise
         if not self.plant.restored:
             self.plant.reset()  # plant time starts now, not when the process started
-        self.urls = StackUrls(control.url, aas.url, mes_url, self.db_path)
+        self.urls = StackUrls(control.url, aas.url, mes_url, self.db_path,
+                              opcua.endpoint if opcua else "")
         return self.urls
 
     def stop(self) -> None:

@@ -55,10 +55,11 @@ def local_url(host: str, port: int) -> str:
 
 
 def serve_published(app: Any, sock: socket.socket, access: ServiceAccess, service: str,
-                    host: str, port: int) -> None:
+                    host: str, port: int, also: list[str] | None = None) -> None:
     """Serve ``app`` with its token published for this user's clients until Ctrl-C or
-    SIGTERM; the token file goes with the service."""
-    access.publish(service, [local_url(host, port)])
+    SIGTERM; the token file goes with the service. ``also``: more addresses of the same
+    service with the same token (its OPC UA endpoint)."""
+    access.publish(service, [local_url(host, port), *(also or [])])
     show_access(access)
     try:
         serve_app(app, sock)

@@ -344,6 +344,13 @@ def _wait_until_stopped(announce: Callable[[], None] = lambda: None) -> None:
         pass
 
 
+def _check_protocol(value: str) -> str:
+    """``--protocol``: rest or opcua (a typo fails before anything starts)."""
+    if value not in ("rest", "opcua"):
+        raise typer.BadParameter(f"{value!r}: expected rest or opcua")
+    return value
+
+
 def register(app: typer.Typer) -> None:
     """Add this layer's commands to the main app."""
 
@@ -364,6 +371,10 @@ def register(app: typer.Typer) -> None:
         workpiece: Annotated[str | None, typer.Option(help="the workpiece to use")] = None,
         plant: Annotated[Path | None, typer.Option(help="plant description file")] = None,
         json_out: JsonOpt = False,
+        protocol: Annotated[str, typer.Option(
+            "--protocol", callback=_check_protocol, metavar="[rest|opcua]",
+            help="how the modules are reached: rest (HTTP control services) or opcua "
+            "(an OPC UA server; the twin then holds only opc.tcp:// addresses)")] = "rest",
     ) -> None:
         """Start plant, AAS server and MES on loopback and carry out one task end to end."""
         from flexprod.stack import Stack
@@ -373,7 +384,7 @@ def register(app: typer.Typer) -> None:
             require_task(task)
         try:
             stack = Stack(plant=plant, time_scale=time_scale, agent=agent, mode=mode,
-                          hint=hint)
+                          hint=hint, protocol="opcua" if protocol == "opcua" else "rest")
             urls = stack.start()
         except (FlexprodError, ValueError) as exc:
             fail(str(exc))
@@ -386,6 +397,8 @@ def register(app: typer.Typer) -> None:
             if not json_out:
                 console.print("[bold]flexprod demo[/] — services on loopback:")
                 for line in (f"  plant control services  {urls.control_url}",
+                             *([f"  plant OPC UA server     {urls.opcua_url}"]
+                               if urls.opcua_url else []),
                              f"  AAS server (twin)       {urls.aas_url}",
                              f"  MES                     {urls.mes_url}",
                              f"  agent backend           {_backend(stack)}   time scale "

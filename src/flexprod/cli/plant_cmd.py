@@ -204,11 +204,17 @@ def serve(
     state: Annotated[Path | None, typer.Option(
         "--state", help="keep the plant's state, event log and idempotency store in this "
         "SQLite file; a restart on it goes on where the plant was")] = None,
+    opcua: Annotated[int | None, typer.Option(
+        "--opcua", metavar="PORT", help="also serve the modules over OPC UA on this port "
+        "(opc.tcp://HOST:PORT/flexprod/, same plant, same tokens; see docs/opcua.md)")] = None,
+    opcua_host: Annotated[str | None, typer.Option(
+        "--opcua-host", help="interface for OPC UA (default: --host)")] = None,
     tokens: TokensOpt = None,
     allow_host: AllowHostOpt = None,
     cors_origin: CorsOpt = None,
 ) -> None:
-    """Run the control services of a simulated plant with uvicorn (behind tokens)."""
+    """Run the control services of a simulated plant with uvicorn (behind tokens), and
+    with --opcua the same modules as an OPC UA server."""
     from flexprod.model.description import load_description
     from flexprod.plant.clock import TimeScale
     from flexprod.plant.distributed import HttpPeers, parse_peers
@@ -219,6 +225,8 @@ def serve(
 
     if (peer or distributed) and not module:
         usage_error("a distributed process needs --module (the modules it owns)")
+    if opcua is not None and not 1 <= opcua <= 65535:
+        usage_error("--opcua takes a port 1..65535")
     try:
         desc = load_description(plant_file)
         profile = load_profile(disturbances) if disturbances is not None else None
@@ -245,13 +253,31 @@ def serve(
     mode = (f"distributed, peers: {', '.join(f'{k}={v}' for k, v in peers.items()) or 'none'}"
             if peers or distributed else "whole plant simulated here")
     sock = listen(host, port, "plant control services")
+    also: list[str] = []
+    if opcua is not None:
+        endpoint = _attach_opcua(app, sim, opcua_host or host, opcua, module, access.access)
+        mode += f"; OPC UA on {endpoint}"
+        also.append(endpoint)
     if journal is not None:
         mode += f"; state in {state}" + (" (went on from it)" if sim.restored else "")
     if profile is not None:
         mode += f"; random disturbances at rate {profile.rate:g}, seed {profile.seed}"
     console.print(f"serving {desc.name} ({served}; {mode}; time scale {scale}) on "
                   f"http://{host}:{port}", highlight=False, markup=False)
-    serve_published(app, sock, access, "plant", host, port)
+    serve_published(app, sock, access, "plant", host, port, also)
+
+
+def _attach_opcua(app: Any, sim: Any, host: str, port: int, modules: list[str] | None,
+                  access: Any) -> str:
+    """Serve the plant over OPC UA with the app (same loop, same tokens); its endpoint.
+
+    The port is tried here first, so that a port in use is one clear line, not a failed
+    start-up deep in the app's lifespan."""
+    from flexprod.plant.opcua import serve_opcua
+
+    listen(host, port, "OPC UA server").close()
+    return serve_opcua(app, sim, host=host, port=port, modules=modules or None,
+                       access=access).endpoint
 
 
 def register(app: typer.Typer) -> None:

@@ -1,7 +1,9 @@
-"""The MES's HTTP adapter to the plant's control services, at the URLs the twin holds only.
+"""The MES's adapter to the plant's control services, at the URLs the twin holds only.
 
 Every request goes through :meth:`PlantClient._guard`: a URL that is not in
-``twin.allowed_urls`` is refused before anything is sent. httpx errors become
+``twin.allowed_urls`` is refused before anything is sent. The URL's scheme picks the
+transport: ``http(s)://`` goes through httpx, ``opc.tcp://`` through
+:class:`~flexprod.mes.opcua_client.OpcUaPlantClient` (same outcomes). httpx errors become
 :class:`~flexprod.errors.ExecutionError` here; HTTP error answers are returned as a
 :class:`CallOutcome` (the executor decides: retry, re-plan, hold), not raised.
 """
@@ -9,17 +11,27 @@ Every request goes through :meth:`PlantClient._guard`: a URL that is not in
 from __future__ import annotations
 
 import asyncio
+import json
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import httpx
 
 from flexprod.errors import ExecutionError, InvariantError
 from flexprod.model.state import PlantState
-from flexprod.security.client import BearerAuth
+from flexprod.security.client import BearerAuth, client_token
+from flexprod.twin.interfaces import OPCUA_SCHEME
 from flexprod.twin.view import TwinPlant, state_from_statuses
 
-__all__ = ["CallOutcome", "PlantClient"]
+if TYPE_CHECKING:
+    from flexprod.mes.opcua_client import OpcUaPlantClient
+
+__all__ = ["CallOutcome", "PlantClient", "is_opcua"]
+
+
+def is_opcua(url: str) -> bool:
+    """Whether ``url`` is an OPC UA address (``opc.tcp://…``)."""
+    return url[:len(OPCUA_SCHEME) + 3].lower() == OPCUA_SCHEME + "://"
 
 
 @dataclass(frozen=True)
@@ -48,10 +60,30 @@ class PlantClient:
         self.timeout_s = timeout_s
         self._own = client is None
         # the token: ``auth``, else FLEXPROD_TOKEN or the one each control service published
+        self._auth = auth
         self._client = client or httpx.AsyncClient(timeout=timeout_s,
                                                    auth=auth or BearerAuth())
+        self._opcua: OpcUaPlantClient | None = None
+
+    def _token_for(self, url: str) -> str | None:
+        """The token an OPC UA session sends as its password: the one REST would send."""
+        if isinstance(self._auth, BearerAuth) and self._auth.token:
+            return self._auth.token
+        return client_token(url)
+
+    @property
+    def opcua(self) -> OpcUaPlantClient:
+        """The OPC UA transport (asyncua is imported only when a twin holds opc.tcp URLs)."""
+        if self._opcua is None:
+            from flexprod.mes.opcua_client import OpcUaPlantClient
+
+            self._opcua = OpcUaPlantClient(self._token_for, self.timeout_s)
+        return self._opcua
 
     async def aclose(self) -> None:
+        if self._opcua is not None:
+            await self._opcua.aclose()
+            self._opcua = None
         if self._own:
             await self._client.aclose()
 
@@ -65,6 +97,8 @@ class PlantClient:
         if url not in self.twin.call_urls:
             raise ExecutionError(f"refused to call {url!r}: the digital twin holds no "
                                  "functionality at that URL")
+        if is_opcua(url):
+            return await self.opcua.call(url, params, idempotency_key, timeout_s)
         try:
             resp = await self._client.post(
                 url, json=params, headers={"Idempotency-Key": idempotency_key},
@@ -91,9 +125,12 @@ class PlantClient:
             raise ExecutionError(f"the digital twin holds no status URL for {module!r}")
         self._guard(url)
         try:
-            resp = await self._client.get(url, timeout=self.timeout_s)
-            resp.raise_for_status()
-            body = resp.json()
+            if is_opcua(url):
+                body = json.loads(await self.opcua.read_text(url))
+            else:
+                resp = await self._client.get(url, timeout=self.timeout_s)
+                resp.raise_for_status()
+                body = resp.json()
         except (httpx.HTTPError, ValueError) as exc:
             raise ExecutionError(f"cannot read the live status of {module} at {url}: "
                                  f"{exc!r}") from exc
@@ -109,10 +146,13 @@ class PlantClient:
             raise ExecutionError("the digital twin holds no events service")
         self._guard(url)
         try:
-            params: dict[str, int] = {"since": seq} | ({"last": last} if last else {})
-            resp = await self._client.get(url, params=params, timeout=self.timeout_s)
-            resp.raise_for_status()
-            body = resp.json()
+            if is_opcua(url):
+                body = json.loads(await self.opcua.call_text(url, _event_args(seq, last)))
+            else:
+                params: dict[str, int] = {"since": seq} | ({"last": last} if last else {})
+                resp = await self._client.get(url, params=params, timeout=self.timeout_s)
+                resp.raise_for_status()
+                body = resp.json()
         except (httpx.HTTPError, ValueError) as exc:
             raise ExecutionError(f"cannot read the plant's events at {url}: {exc!r}") from exc
         if not isinstance(body, list):
@@ -127,14 +167,18 @@ class PlantClient:
             return []
         self._guard(url)
         try:
-            resp = await self._client.get(url, params={"module": module, "last": last,
-                                                       "format": "text"},
-                                          timeout=self.timeout_s)
-            resp.raise_for_status()
+            if is_opcua(url):
+                text = await self.opcua.call_text(url, _event_args(0, last, module, "text"))
+            else:
+                resp = await self._client.get(url, params={"module": module, "last": last,
+                                                           "format": "text"},
+                                              timeout=self.timeout_s)
+                resp.raise_for_status()
+                text = resp.text
         except httpx.HTTPError as exc:
             raise ExecutionError(f"cannot read the events of {module} at {url}: {exc!r}"
                                  ) from exc
-        return [line for line in resp.text.splitlines() if line.strip()]
+        return [line for line in text.splitlines() if line.strip()]
 
     async def faults(self, method: str, body: Any = None, *, token: str | None = None
                      ) -> tuple[int, Any]:
@@ -187,3 +231,13 @@ class PlantClient:
             return state
         raise ExecutionError(f"no consistent snapshot of the plant in {attempts} reads: "
                              "workpieces keep moving between the status reads")
+
+
+def _event_args(since: int, last: int | None, module: str = "", fmt: str = "json"
+                ) -> list[Any]:
+    """The arguments of the plant object's ``events_since`` method (docs/opcua.md)."""
+    from asyncua import ua
+
+    return [ua.Variant(int(since), ua.VariantType.Int64),
+            ua.Variant(int(last or 0), ua.VariantType.Int64),
+            ua.Variant(module, ua.VariantType.String), ua.Variant(fmt, ua.VariantType.String)]

@@ -24,13 +24,17 @@ from urllib.parse import urlsplit
 
 from flexprod.errors import SecurityError
 
-__all__ = ["ENV_CONTROL_HOSTS", "LOOPBACK_NAMES", "ControlHosts", "HostAllowlist",
-           "exact_host", "host_of_header", "normal_host", "origin_of"]
+__all__ = ["CONTROL_SCHEMES", "DEFAULT_PORTS", "ENV_CONTROL_HOSTS", "LOOPBACK_NAMES",
+           "ControlHosts", "HostAllowlist", "exact_host", "host_of_header", "normal_host",
+           "origin_of"]
 
 ENV_CONTROL_HOSTS = "FLEXPROD_CONTROL_HOSTS"
 LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
 _LOOPBACK = "loopback"
 _WILDCARD_BINDS = frozenset({"", "0.0.0.0", "::"})
+#: the schemes a plant's control address may have, with their default ports (OPC UA: 4840)
+DEFAULT_PORTS: dict[str, int] = {"http": 80, "https": 443, "opc.tcp": 4840}
+CONTROL_SCHEMES = frozenset(DEFAULT_PORTS)
 
 
 _HOST_HEADER = re.compile(r"^(?:\[([0-9A-Fa-f:.]+)\]|([A-Za-z0-9._-]+))(?::(\d{1,5}))?$")
@@ -64,7 +68,7 @@ def host_of_header(value: str) -> str | None:
 
 
 def origin_of(url: str) -> tuple[str, str, int | None]:
-    """(scheme, exact host, port) of a URL, the port explicit (80/443 when it is omitted)."""
+    """(scheme, exact host, port) of a URL, the port explicit (80/443/4840 when omitted)."""
     parts = urlsplit(url)
     try:
         port = parts.port
@@ -72,7 +76,7 @@ def origin_of(url: str) -> tuple[str, str, int | None]:
         port = None
     scheme = parts.scheme.lower()
     if port is None:
-        port = {"http": 80, "https": 443}.get(scheme)
+        port = DEFAULT_PORTS.get(scheme)
     return scheme, exact_host(parts.hostname or ""), port
 
 
@@ -116,7 +120,9 @@ class HostAllowlist:
 
 @dataclass(frozen=True)
 class ControlHosts:
-    """The hosts (optionally with a port) a plant's functionality URLs may point at."""
+    """The hosts (optionally with a port) a plant's functionality URLs may point at, over
+    HTTP(S) or OPC UA (``opc.tcp``): a host allowed is allowed for either protocol, a port
+    given is compared exactly."""
 
     hosts: frozenset[tuple[str, int | None]]
 
@@ -160,7 +166,7 @@ class ControlHosts:
 
     def allows(self, url: str) -> bool:
         scheme, host, port = origin_of(url)
-        return scheme in ("http", "https") and any(
+        return scheme in CONTROL_SCHEMES and any(
             h == host and (p is None or p == port) for h, p in self.hosts)
 
     def describe(self) -> str:

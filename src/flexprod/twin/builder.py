@@ -33,6 +33,16 @@ from flexprod.model.description import (
 )
 from flexprod.twin import ids
 from flexprod.twin import semantic_ids as sem
+from flexprod.twin.interfaces import (
+    PLANT_OBJECT,
+    OpcUaAddress,
+    aid_submodel,
+    http_interface,
+    method_node,
+    opcua_interface,
+    plant_interface,
+    variable_node,
+)
 from flexprod.twin.values import encode_value, named, prop, string_list
 from flexprod.twin.view import functionality_url
 
@@ -99,9 +109,36 @@ class TwinEnvironment:
         return store
 
 
-def build_twin(description: PlantDescription, control_url: str = DEFAULT_CONTROL_URL
-               ) -> TwinEnvironment:
-    """The twin of ``description`` whose services live under ``control_url``."""
+@dataclass(frozen=True)
+class _Addresses:
+    """Where the twin says the plant is reached: the REST control services, and the OPC UA
+    server when the modules speak OPC UA (then every functionality, status and events address
+    is an ``opc.tcp://`` one; only the simulator's disturbance service stays REST)."""
+
+    control_url: str
+    opcua: OpcUaAddress | None = None
+
+    def functionality(self, module_id: str, name: str) -> str:
+        if self.opcua is not None:
+            return self.opcua.url(method_node(module_id, name))
+        return functionality_url(self.control_url, module_id, name)
+
+    def status(self, module_id: str) -> str:
+        if self.opcua is not None:
+            return self.opcua.url(variable_node(module_id, "status"))
+        return status_url(self.control_url, module_id)
+
+    def events(self) -> str:
+        if self.opcua is not None:
+            return self.opcua.url(method_node(PLANT_OBJECT, "events_since"))
+        return events_url(self.control_url)
+
+
+def build_twin(description: PlantDescription, control_url: str = DEFAULT_CONTROL_URL, *,
+               opcua: OpcUaAddress | None = None) -> TwinEnvironment:
+    """The twin of ``description`` whose services live under ``control_url`` (and, with
+    ``opcua``, whose modules are reached on that OPC UA server instead)."""
+    where = _Addresses(control_url, opcua)
     env = TwinEnvironment(concept_descriptions=sem.concept_descriptions())
     plant = description.id
     env.plant_shell_id = ids.plant_shell_id(plant)
@@ -115,9 +152,9 @@ def build_twin(description: PlantDescription, control_url: str = DEFAULT_CONTROL
         id_short=ids.id_short_for(plant),
         description=_text(description.name),
     )
-    env.add_shell(plant_shell, _plant_submodels(description, control_url))
+    env.add_shell(plant_shell, _plant_submodels(description, where))
     for module in description.modules:
-        _add_module(env, plant, module, control_url)
+        _add_module(env, plant, module, where)
     return env
 
 
@@ -159,7 +196,7 @@ def _uri(id_short: str, url: str, semantic: str) -> model.Property:
 # --- plant ---------------------------------------------------------------------------------
 
 
-def _plant_submodels(d: PlantDescription, control_url: str) -> list[model.Submodel]:
+def _plant_submodels(d: PlantDescription, where: _Addresses) -> list[model.Submodel]:
     p = d.id
     taken: set[str] = set()
     modules = []
@@ -208,15 +245,26 @@ def _plant_submodels(d: PlantDescription, control_url: str) -> list[model.Submod
                   [terms("Features", list(d.features)), terms("Checks", list(d.checks))]),
         _submodel(ids.plant_submodel_id(p, "OperationalData"), "OperationalData",
                   sem.own("OperationalData"),
-                  [_uri("EventsService", events_url(control_url), "EventsService"),
-                   _uri("FaultsService", faults_url(control_url), "FaultsService")]),
+                  [_uri("EventsService", where.events(), "EventsService"),
+                   _uri("FaultsService", faults_url(where.control_url), "FaultsService")]),
+        aid_submodel(ids.plant_submodel_id(p, "AssetInterfacesDescription"), [
+            plant_interface(where.control_url, where.opcua, f"{d.name}: event log")]),
     ]
 
 
 # --- modules -------------------------------------------------------------------------------
 
 
-def _add_module(env: TwinEnvironment, p: str, m: ModuleSpec, control_url: str) -> None:
+def _interfaces(sm_id: str, m: ModuleSpec, where: _Addresses) -> model.Submodel:
+    """The module's Asset Interfaces Description: its REST or its OPC UA interface."""
+    funcs = [(f.name, f.description) for c in m.components for f in c.functionalities]
+    title = f"{m.name} ({m.id})"
+    interface = (opcua_interface(where.opcua, m.id, funcs, title) if where.opcua is not None
+                 else http_interface(where.control_url, m.id, funcs, title))
+    return aid_submodel(sm_id, [interface])
+
+
+def _add_module(env: TwinEnvironment, p: str, m: ModuleSpec, where: _Addresses) -> None:
     shell = model.AssetAdministrationShell(
         model.AssetInformation(model.AssetKind.INSTANCE, global_asset_id=ids.asset_id(p, m.id),
                                asset_type=sem.own("Module")),
@@ -231,12 +279,12 @@ def _add_module(env: TwinEnvironment, p: str, m: ModuleSpec, control_url: str) -
     taken: set[str] = set()
     skills = [named(_skill(s), s.id, taken) for s in m.skills]
     taken = set()
-    funcs = [named(_functionality(m, c, f, control_url), f.name, taken)
+    funcs = [named(_functionality(c, f, where.functionality(m.id, f.name)), f.name, taken)
              for c in m.components for f in c.functionalities]
     taken = set()
     comps = [named(_component_entity(p, m, c), c.id, taken) for c in m.components]
     operational: list[model.SubmodelElement] = [
-        _uri("StatusService", status_url(control_url, m.id), "StatusService"),
+        _uri("StatusService", where.status(m.id), "StatusService"),
         _smc_list("Places", [_smc(None, [prop("Name", pl.name),
                                          prop("Description", pl.description)])
                              for pl in m.places], sem.own("Place")),
@@ -267,6 +315,7 @@ def _add_module(env: TwinEnvironment, p: str, m: ModuleSpec, control_url: str) -
         _submodel(sm_id("Documentation"), "Documentation", sem.IDTA_HANDOVER_DOCUMENTATION,
                   documents),
         _submodel(sm_id("Software"), "Software", sem.own("Software"), software),
+        _interfaces(sm_id("AssetInterfacesDescription"), m, where),
     ]
     env.add_shell(shell, submodels)
     for c in m.components:
@@ -363,9 +412,8 @@ def _skill(s: SkillSpec) -> model.SubmodelElementCollection:
     return _smc(None, elements, sem.own("Skill"))
 
 
-def _functionality(m: ModuleSpec, c: ComponentSpec, f: FunctionalitySpec, control_url: str
+def _functionality(c: ComponentSpec, f: FunctionalitySpec, url: str
                    ) -> model.SubmodelElementCollection:
-    url = functionality_url(control_url, m.id, f.name)
     elements: list[model.SubmodelElement] = [
         prop("Name", f.name), prop("Description", f.description), prop("Component", c.id),
         _parameters(list(f.parameters)), _clauses("Preconditions", list(f.preconditions)),

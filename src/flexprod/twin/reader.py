@@ -34,6 +34,7 @@ from flexprod.model.description import (
 )
 from flexprod.model.recovery import RecoveryPolicy
 from flexprod.twin import semantic_ids as sem
+from flexprod.twin.interfaces import AID_SUBMODEL, ModuleInterface, read_interfaces
 from flexprod.twin.values import (
     child,
     children,
@@ -129,6 +130,7 @@ def read_plant(plant_shell: model.AssetAdministrationShell, get_shell: GetShell,
     urls: dict[tuple[str, str], str] = {}
     status: dict[str, str] = {}
     shell_ids: dict[str, str] = {}
+    interfaces: dict[str, dict[str, ModuleInterface]] = {}
     for entity in children(_need(sms, sem.own("Modules"), where)):
         module_id = _str(entity, "ModuleId")
         shell = get_shell(_shell_of(entity))
@@ -136,10 +138,11 @@ def read_plant(plant_shell: model.AssetAdministrationShell, get_shell: GetShell,
         pos = layout.get(module_id)
         if pos is None:
             raise TwinConnectionError(f"{where}: module {module_id!r} has no position")
-        module, module_urls, status_url = _read_module(
+        module, module_urls, status_url, found = _read_module(
             shell, get_shell, get_submodel,
             Position(x=float(_opt_value(pos, "X")), y=float(_opt_value(pos, "Y"))))
         modules.append(module)
+        interfaces[module.id] = dict(found)
         urls.update({(module.id, name): url for name, url in module_urls.items()})
         status[module.id] = status_url
     operational = sms.get(sem.own("OperationalData"))
@@ -165,7 +168,7 @@ def read_plant(plant_shell: model.AssetAdministrationShell, get_shell: GetShell,
         raise TwinConnectionError(f"the AAS does not describe a valid plant: {exc}") from exc
     return TwinPlant(description=description, functionality_urls=urls, status_urls=status,
                      events_url=events, faults_url=faults, aas_url=aas_url,
-                     shell_ids=shell_ids)
+                     shell_ids=shell_ids, interfaces=interfaces)
 
 
 def _need_child(container: model.Submodel | model.SubmodelElement, id_short: str
@@ -215,11 +218,27 @@ def _nameplate(sm: model.Submodel) -> NameplateSpec:
                          year_of_construction=read_str(sm, "YearOfConstruction") or "")
 
 
+def _control_address(e: model.SubmodelElement, name: str,
+                     interfaces: dict[str, ModuleInterface]) -> str:
+    """The functionality's ``ControlUrl``, else the first AID interface's action for it (a
+    twin written by other tools may describe its addresses in the AID only)."""
+    url = _opt_str(e, "ControlUrl")
+    if url:
+        return url
+    for interface in interfaces.values():
+        if name in interface.actions:
+            return interface.actions[name]
+    raise TwinConnectionError(f"{e.id_short}: no control address (ControlUrl or AID action)")
+
+
 def _read_module(shell: model.AssetAdministrationShell, get_shell: GetShell,
                  get_submodel: GetSubmodel, position: Position
-                 ) -> tuple[ModuleSpec, dict[str, str], str]:
+                 ) -> tuple[ModuleSpec, dict[str, str], str, dict[str, ModuleInterface]]:
     where = f"module shell {shell.id}"
     sms = _submodels_of(shell, get_submodel)
+    aid = sms.get(AID_SUBMODEL)
+    interfaces: dict[str, ModuleInterface] = {
+        str(k): v for k, v in (read_interfaces(aid) if aid else {}).items()}
     technical = _need(sms, sem.IDTA_TECHNICAL_DATA, where)
     general = _need_child(technical, "GeneralInformation")
     operational = _need(sms, sem.own("OperationalData"), where)
@@ -235,7 +254,7 @@ def _read_module(shell: model.AssetAdministrationShell, get_shell: GetShell,
             retryable=read_bool(e, "Retryable", True),
         )
         funcs_by_component.setdefault(_str(e, "Component"), []).append(func)
-        urls[func.name] = _str(e, "ControlUrl")
+        urls[func.name] = _control_address(e, func.name, interfaces)
     components = []
     for entity in children(_need(sms, sem.own("Components"), where)):
         comp_id = _str(entity, "ComponentId")
@@ -287,4 +306,8 @@ def _read_module(shell: model.AssetAdministrationShell, get_shell: GetShell,
         software={name_of(e): str(decode_value(e)) for e in children(software_sm)}
         if software_sm is not None else {},
     )
-    return module, urls, _str(operational, "StatusService")
+    status = _opt_str(operational, "StatusService") or next(
+        (i.properties["status"] for i in interfaces.values() if "status" in i.properties), None)
+    if not status:
+        raise TwinConnectionError(f"{where}: no StatusService")
+    return module, urls, status, interfaces

@@ -14,6 +14,13 @@ from typing import Any, cast
 from flexprod.model.description import PlantDescription
 from flexprod.model.state import PlantState, WorkpieceState
 from flexprod.security.hosts import ControlHosts
+from flexprod.twin.interfaces import (
+    PLANT_OBJECT,
+    ModuleInterface,
+    OpcUaAddress,
+    method_node,
+    variable_node,
+)
 
 __all__ = ["TwinPlant", "functionality_url", "state_from_statuses", "twin_from_description"]
 
@@ -41,6 +48,8 @@ class TwinPlant:
     faults_url: str | None = None  # the disturbance service (admin), if the plant has one
     aas_url: str | None = None
     shell_ids: dict[str, str] = field(default_factory=dict)  # module id -> AAS id
+    # module id -> its Asset Interfaces Description, by protocol ("http", "opcua")
+    interfaces: dict[str, dict[str, ModuleInterface]] = field(default_factory=dict)
 
     def url(self, module_id: str, name: str) -> str | None:
         return self.functionality_urls.get((module_id, name))
@@ -73,20 +82,26 @@ class TwinPlant:
         return self._cached("_allowed", build)
 
 
-def twin_from_description(description: PlantDescription, control_url: str) -> TwinPlant:
-    """The twin view of a description without an AAS server (what the AAS round trip yields)."""
+def twin_from_description(description: PlantDescription, control_url: str, *,
+                          opcua: OpcUaAddress | None = None) -> TwinPlant:
+    """The twin view of a description without an AAS server (what the AAS round trip yields,
+    the interfaces aside); with ``opcua``, the modules are reached over OPC UA."""
     base = control_url.rstrip("/")
-    urls = {
-        (m.id, f.name): functionality_url(base, m.id, f.name)
-        for m in description.modules
-        for f in m.functionalities
-    }
-    status = {m.id: f"{base}/{m.id}/status" for m in description.modules}
+    if opcua is None:
+        urls = {(m.id, f.name): functionality_url(base, m.id, f.name)
+                for m in description.modules for f in m.functionalities}
+        status = {m.id: f"{base}/{m.id}/status" for m in description.modules}
+        events = f"{base}/events"
+    else:
+        urls = {(m.id, f.name): opcua.url(method_node(m.id, f.name))
+                for m in description.modules for f in m.functionalities}
+        status = {m.id: opcua.url(variable_node(m.id, "status")) for m in description.modules}
+        events = opcua.url(method_node(PLANT_OBJECT, "events_since"))
     return TwinPlant(
         description=description.model_copy(update={"stock": []}),
         functionality_urls=urls,
         status_urls=status,
-        events_url=f"{base}/events",
+        events_url=events,
         faults_url=f"{base}/faults",
     )
 

@@ -86,6 +86,10 @@ async def invoke_operation(op: model.Operation, params: dict[str, Any], *,
     ``auth``: the AAS server's own token for the control services (it was asked by an
     operator; it calls as itself)."""
     url = delegation_url(op)
+    if not url.lower().startswith(("http://", "https://")):  # an opc.tcp:// method
+        return False, "", [_message(
+            "Error", f"the functionality is served over OPC UA at {url}: call it there "
+            "(this AAS server delegates invocations over HTTP only)", "501")]
     try:
         async with httpx.AsyncClient(transport=transport, timeout=timeout,
                                      auth=auth or BearerAuth()) as client:

@@ -1,0 +1,320 @@
+"""The plant over OPC UA (docs/opcua.md): a real control app under uvicorn with the OPC UA
+server in its lifespan, reached with asyncua's own client."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from collections.abc import Awaitable, Callable, Iterator
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import pytest
+from asyncua import Client, Node, ua
+
+from flexprod.model import load_description
+from flexprod.plant.opcua import OpcUaPlantServer, serve_opcua
+from flexprod.plant.service import create_control_app
+from flexprod.plant.simulator import SimulatedPlant
+from flexprod.security import AccessConfig, Principal, Role, TokenSet
+from flexprod.stack import ServerThread, free_port
+
+T = TypeVar("T")
+SECRETS = {role: f"{role}-secret-0123456789abcdef" for role in ("viewer", "operator", "peer")}
+TOKENS = TokenSet([(s, Principal(f"{r}-token", Role(r))) for r, s in SECRETS.items()])
+
+
+@dataclass
+class Served:
+    plant: SimulatedPlant
+    opcua: OpcUaPlantServer
+    rest: ServerThread
+
+
+def _serve(access: AccessConfig | None) -> Iterator[Served]:
+    plant = SimulatedPlant(load_description())
+    app = create_control_app(plant, access=access)
+    opcua = serve_opcua(app, plant, port=free_port(), access=access)
+    rest = ServerThread(app, name="plant control services").start()
+    try:
+        yield Served(plant, opcua, rest)
+    finally:
+        rest.stop()
+
+
+@pytest.fixture(scope="module")
+def open_plant() -> Iterator[Served]:
+    yield from _serve(None)
+
+
+@pytest.fixture(scope="module")
+def guarded_plant() -> Iterator[Served]:
+    yield from _serve(AccessConfig(tokens=TOKENS))
+
+
+@pytest.fixture
+def served(open_plant: Served) -> Served:
+    open_plant.plant.reset()
+    return open_plant
+
+
+def with_client(served: Served, work: Callable[[Client, int], Awaitable[T]],
+                password: str | None = None) -> T:
+    """Run ``work(client, ns)`` with a connected client (a UserName identity if given)."""
+    async def go() -> T:
+        client = Client(served.opcua.endpoint, timeout=10)
+        if password is not None:
+            client.set_user("flexprod")
+            client.set_password(password)
+        async with client:
+            ns = await client.get_namespace_index(served.opcua.namespace_uri)
+            return await work(client, ns)
+    return asyncio.run(go())
+
+
+async def child(client: Client, ns: int, *path: str) -> Node:
+    return await client.nodes.objects.get_child([f"{ns}:{p}" for p in path])
+
+
+async def value(client: Client, ns: int, *path: str) -> Any:
+    return await (await child(client, ns, *path)).read_value()
+
+
+async def call(client: Client, ns: int, module: str, name: str, *args: Any) -> Any:
+    return await (await child(client, ns, module)).call_method(f"{ns}:{name}", *args)
+
+
+def test_each_module_is_an_object_with_its_methods_and_variables(served: Served) -> None:
+    async def work(client: Client, ns: int) -> None:
+        names = {(await n.read_browse_name()).Name for n in
+                 await client.nodes.objects.get_children()}
+        assert set(served.plant.module_ids) | {"plant"} <= names
+        robot = await child(client, ns, "robotino_7")
+        assert robot.nodeid == ua.NodeId.from_string(f"ns={ns};s=robotino_7")
+        methods = {(await m.read_browse_name()).Name for m in await robot.get_methods()}
+        assert methods == {"move_dock", "load", "unload", "undock", "leave_area"}
+        kids = {(await n.read_browse_name()).Name for n in await robot.get_children()}
+        assert {"busy", "status", "last_error", "vars", "places"} <= kids
+        assert await value(client, ns, "robotino_7", "busy") is False
+        status = json.loads(await value(client, ns, "robotino_7", "status"))
+        assert status == json.loads(json.dumps(served.plant.status("robotino_7")))
+        assert await value(client, ns, "robotino_7", "vars", "docked") is False
+        assert await value(client, ns, "robotino_7", "places", "tray") == ""
+        stored = served.plant.status("storage_1")["places"]["A1"]
+        assert await value(client, ns, "storage_1", "places", "A1") == stored
+        node = client.get_node(f"ns={ns};s=cnc_1.start_spindle")
+        args = await (await node.get_child("0:InputArguments")).read_value()
+        assert [(a.Name, a.DataType.Identifier) for a in args] == [
+            ("request_id", ua.ObjectIds.String), ("rpm", ua.ObjectIds.Int64)]
+        drill = client.get_node(f"ns={ns};s=cnc_1.drill")
+        types = [a.DataType.Identifier for a in
+                 await (await drill.get_child("0:InputArguments")).read_value()]
+        assert types == [ua.ObjectIds.String, ua.ObjectIds.Double, ua.ObjectIds.Double]
+    with_client(served, work)
+
+
+def test_a_call_with_typed_arguments_answers_the_rest_body(served: Served) -> None:
+    async def work(client: Client, ns: int) -> None:
+        body = json.loads(await call(client, ns, "robotino_7", "move_dock", "r-1", "cnc_1"))
+        assert body["ok"] is True and body["status"]["vars"]["location"] == "cnc_1"
+        assert body["events"][0]["by"] == "anonymous (admin)"
+        # an optional parameter given as Null gets its default; an Int64 for a Double is fine
+        color = json.loads(await call(client, ns, "painting_1", "select_color", "r-2",
+                                      ua.Variant()))
+        assert color["status"]["vars"]["color"] == "black"
+        with pytest.raises(ua.uaerrors.BadInvalidState):  # checked as a number: the spindle
+            await call(client, ns, "cnc_1", "drill", "r-3", 6, 5)
+        assert await value(client, ns, "robotino_7", "vars", "location") == "cnc_1"
+        assert await value(client, ns, "robotino_7", "vars", "docked") is True
+    with_client(served, work)
+
+
+def test_a_refused_call_is_bad_and_last_error_says_why(served: Served) -> None:
+    async def work(client: Client, ns: int) -> None:
+        with pytest.raises(ua.uaerrors.BadInvalidState):
+            await call(client, ns, "robotino_7", "load", "no-dock")
+        error = json.loads(await value(client, ns, "robotino_7", "last_error"))
+        assert error["request_id"] == "no-dock"
+        assert error["error"]["type"] == "precondition"
+        assert "docked" in error["error"]["message"]
+        assert served.plant.status("robotino_7")["vars"]["docked"] is False  # nothing changed
+        with pytest.raises(ua.uaerrors.BadInvalidArgument):
+            await call(client, ns, "robotino_7", "move_dock", "bad-target", "nowhere")
+        error = json.loads(await value(client, ns, "robotino_7", "last_error"))
+        assert error["error"]["type"] == "parameter" and error["error"]["parameter"] == "target"
+        with pytest.raises(ua.uaerrors.BadInvalidArgument):
+            await call(client, ns, "cnc_1", "drill", "bad-type", "six")
+        error = json.loads(await value(client, ns, "cnc_1", "last_error"))
+        assert error["error"]["parameter"] == "diameter_mm"
+        with pytest.raises(ua.uaerrors.BadInvalidArgument):
+            await call(client, ns, "robotino_7", "undock", "too-many", "extra")
+        with pytest.raises(ua.uaerrors.BadInvalidArgument):  # as large as no REST body may be
+            await call(client, ns, "painting_1", "print_pattern", "big", "x" * 70_000)
+        error = json.loads(await value(client, ns, "painting_1", "last_error"))
+        assert "larger than" in error["error"]["message"]
+    with_client(served, work)
+
+
+def test_the_same_request_id_runs_once(served: Served) -> None:
+    async def work(client: Client, ns: int) -> None:
+        first = json.loads(await call(client, ns, "robotino_7", "move_dock", "once", "cnc_1"))
+        again = json.loads(await call(client, ns, "robotino_7", "move_dock", "once", "cnc_1"))
+        assert first["replayed"] is False and again["replayed"] is True
+        assert again["log_seq"] == first["log_seq"]
+        with pytest.raises(ua.uaerrors.BadInvalidArgument):  # the key, for another request
+            await call(client, ns, "robotino_7", "move_dock", "once", "laser_1")
+        error = json.loads(await value(client, ns, "robotino_7", "last_error"))
+        assert error["error"]["parameter"] == "Idempotency-Key"
+    with_client(served, work)
+    docks = [e for e in served.plant.events.since(0)
+             if e.functionality == "move_dock" and e.kind == "call"]
+    assert len(docks) == 1
+
+
+def test_events_since_and_last_seq_are_the_rest_event_log(served: Served) -> None:
+    async def work(client: Client, ns: int) -> None:
+        await call(client, ns, "robotino_7", "move_dock", "", "cnc_1")
+        await call(client, ns, "robotino_7", "undock", "")
+        plant = await child(client, ns, "plant")
+        body = json.loads(await plant.call_method(f"{ns}:events_since", 0, 0, "", "json"))
+        assert body == [e.to_dict() for e in served.plant.events.since(0)]
+        text = await plant.call_method(f"{ns}:events_since", 0, 1, "robotino_7", "text")
+        assert text == served.plant.events.since(0)[-1].text() + "\n"
+        with pytest.raises(ua.uaerrors.BadInvalidArgument):
+            await plant.call_method(f"{ns}:events_since", 0, 0, "", "xml")
+        last = served.plant.events.last_seq
+        for _ in range(50):  # written by the event stream right after the events
+            if await value(client, ns, "plant", "last_seq") == last:
+                break
+            await asyncio.sleep(0.05)
+        assert await value(client, ns, "plant", "last_seq") == last
+    with_client(served, work)
+
+
+class _Events:
+    def __init__(self) -> None:
+        self.got: list[Any] = []
+
+    def event_notification(self, event: Any) -> None:
+        self.got.append(event)
+
+
+def _of(events: list[Any], module: str, after: int) -> list[Any]:
+    """The events of ``module`` after seq ``after`` (not those of an earlier test)."""
+    return [e for e in events if e.Module == module and e.Seq > after]
+
+
+def test_plant_events_arrive_as_opc_ua_events(served: Served) -> None:
+    async def work(client: Client, ns: int) -> list[Any]:
+        handler, everything = _Events(), _Events()
+        robot = await child(client, ns, "robotino_7")
+        etype = await client.nodes.base_event_type.get_child(f"{ns}:FlexprodEventType")
+        sub = await client.create_subscription(50, handler)
+        await sub.subscribe_events(robot, etype)
+        on_server = await client.create_subscription(50, everything)
+        await on_server.subscribe_events(client.nodes.server, etype)
+        before = served.plant.events.last_seq
+        await call(client, ns, "robotino_7", "move_dock", "", "laser_1")
+        for _ in range(100):
+            if _of(handler.got, "robotino_7", before) and _of(everything.got, "robotino_7",
+                                                              before):
+                break
+            await asyncio.sleep(0.05)
+        await sub.delete()
+        await on_server.delete()
+        robots = _of(everything.got, "robotino_7", before)  # and plant-wide ones
+        assert [e.Seq for e in robots] == [e.Seq for e in _of(handler.got, "robotino_7",
+                                                               before)]
+        assert robots[0].SourceNode == robot.nodeid
+        return _of(handler.got, "robotino_7", before)
+    got = with_client(served, work)
+    assert got, "no event arrived"
+    event = got[0]
+    logged = served.plant.events.since(0)[-1]
+    assert event.Message.Text == logged.text()
+    assert event.Seq == logged.seq and event.Kind == "call" and event.Module == "robotino_7"
+    assert json.loads(event.Record) == logged.to_dict()
+
+
+def test_without_a_valid_token_the_session_is_refused(guarded_plant: Served) -> None:
+    async def anonymous(client: Client, ns: int) -> None:
+        raise AssertionError("connected")
+    with pytest.raises(ua.UaStatusCodeError):
+        with_client(guarded_plant, anonymous)
+    with pytest.raises(ua.UaStatusCodeError):
+        with_client(guarded_plant, anonymous, password="not-a-token-0123456789")
+
+
+def test_a_viewer_reads_but_cannot_call_an_operator_can(guarded_plant: Served) -> None:
+    guarded_plant.plant.reset()
+
+    async def viewer(client: Client, ns: int) -> None:
+        assert await value(client, ns, "robotino_7", "busy") is False
+        plant = await child(client, ns, "plant")
+        assert json.loads(await plant.call_method(f"{ns}:events_since", 0, 0, "", ""))
+        with pytest.raises(ua.uaerrors.BadUserAccessDenied):
+            await call(client, ns, "robotino_7", "move_dock", "v-1", "cnc_1")
+        with pytest.raises(ua.uaerrors.BadUserAccessDenied):  # nothing is writable
+            await (await child(client, ns, "robotino_7", "busy")).write_value(True)
+
+    async def operator(client: Client, ns: int) -> dict[str, Any]:
+        return json.loads(await call(client, ns, "robotino_7", "move_dock", "o-1", "cnc_1"))
+
+    async def peer(client: Client, ns: int) -> None:
+        await value(client, ns, "robotino_7", "busy")
+
+    with_client(guarded_plant, viewer, password=SECRETS["viewer"])
+    assert guarded_plant.plant.status("robotino_7")["vars"]["docked"] is False
+    body = with_client(guarded_plant, operator, password=SECRETS["operator"])
+    assert body["events"][0]["by"] == "operator-token (operator)"
+    with pytest.raises(ua.UaStatusCodeError):
+        with_client(guarded_plant, peer, password=SECRETS["peer"])
+
+
+def test_an_unknown_module_is_refused_at_start_up() -> None:
+    from flexprod.errors import UnknownModuleError
+
+    plant = SimulatedPlant(load_description())
+    with pytest.raises(UnknownModuleError):
+        OpcUaPlantServer(plant, modules=["nope"])
+    server = OpcUaPlantServer(plant, host="::1", port=4841, modules=["cnc_1"])
+    assert server.endpoint == "opc.tcp://[::1]:4841/flexprod/"
+    assert server.namespace_uri == f"urn:flexprod:plant:{plant.description.id}"
+
+
+def test_only_the_served_modules_and_a_lasting_call_shows_busy() -> None:
+    """Started without uvicorn (the server is an ordinary asyncio object): a robot whose
+    move takes 0.6 s is busy for its readers meanwhile."""
+    plant = SimulatedPlant(load_description(), time_scale=10)
+    server = OpcUaPlantServer(plant, port=free_port(), modules=["robotino_7"])
+
+    async def go() -> list[bool]:
+        await server.start()
+        try:
+            async with Client(server.endpoint) as mover, Client(server.endpoint) as reader:
+                ns = await reader.get_namespace_index(server.namespace_uri)
+                names = {(await n.read_browse_name()).Name
+                         for n in await reader.nodes.objects.get_children()}
+                assert "robotino_7" in names and "cnc_1" not in names
+                moving = asyncio.create_task(
+                    call(mover, ns, "robotino_7", "move_dock", "", "cnc_1"))
+                seen = []
+                while not moving.done():
+                    seen.append(await value(reader, ns, "robotino_7", "busy"))
+                    await asyncio.sleep(0.05)
+                await moving
+                seen.append(await value(reader, ns, "robotino_7", "busy"))
+                return seen
+        finally:
+            await server.stop()
+
+    seen = asyncio.run(go())
+    assert True in seen and seen[-1] is False
+
+
+def test_a_taken_port_is_one_plant_error(open_plant: Served) -> None:
+    from flexprod.errors import PlantError
+
+    server = OpcUaPlantServer(open_plant.plant, port=open_plant.opcua.port)
+    with pytest.raises(PlantError, match="cannot listen"):
+        asyncio.run(server.start())
