@@ -28,16 +28,19 @@ TASK = "produce a steel sheet with a hole"
 ADMIN = "admin-token-of-the-mcp-tests"
 OPERATOR = "operator-token-of-the-mcp-tests"
 VIEWER = "viewer-token-of-the-mcp-tests"
+REQUESTER = "requester-token-of-the-mcp-tests"
 
 
 @contextlib.contextmanager
 def running_stack(folder: Path) -> Iterator[Stack]:
-    """The whole system on loopback, with named tokens (an admin, an operator, a viewer)."""
+    """The whole system on loopback, with named tokens (an admin, an operator, a viewer, a
+    requester: the role for agents)."""
     tokens = folder / "tokens.yaml"
     tokens.write_text(yaml.safe_dump({"tokens": [
         {"name": "ann", "role": "admin", "token": ADMIN},
         {"name": "olga", "role": "operator", "token": OPERATOR},
-        {"name": "vic", "role": "viewer", "token": VIEWER}]}))
+        {"name": "vic", "role": "viewer", "token": VIEWER},
+        {"name": "claude", "role": "requester", "token": REQUESTER}]}))
     tokens.chmod(0o600)
     access = service_access(tokens_file=tokens, internal=True)
     with Stack(time_scale="instant", access=access) as stack:

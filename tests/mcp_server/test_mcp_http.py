@@ -11,8 +11,10 @@ from typing import Any
 import anyio
 import httpx
 import pytest
+from mcp.shared.exceptions import MCPError
 from tests.mcp_server.mcp_helpers import (
     ADMIN,
+    REQUESTER,
     TASK,
     VIEWER,
     approve,
@@ -132,7 +134,24 @@ def test_resources_and_prompts(stack: Stack) -> None:
             assert TASK in manager.messages[0].content.text
             operator = await session.get_prompt("operator", {"module": "cnc_1",
                                                              "skill": "M1"})
-            assert "cnc_1" in operator.messages[0].content.text
+            text = operator.messages[0].content.text
+            # the agent host sees what to call, never where: no control service's address
+            assert "<plant>/cnc_1/functionalities/drill" in text
+            texts = [text, manager.messages[0].content.text]
+            for uri in uris:
+                texts.append((await session.read_resource(uri)).contents[0].text)
+            control = stack.urls.control_url  # type: ignore[union-attr]
+            assert not [t for t in texts if control in t]
+            assert any("<plant>/cnc_1/status" in t for t in texts)
+            with pytest.raises(MCPError, match="no skill 'X9' on module 'cnc_1'"):
+                await session.get_prompt("operator", {"module": "cnc_1", "skill": "X9"})
+            with pytest.raises(MCPError, match="not a number JSON allows"):
+                await session.get_prompt("operator", {"module": "cnc_1", "skill": "M1",
+                                                      "params": '{"rpm": NaN}'})
+            shell = shells[0].removeprefix("flexprod://aas/shells/")
+            for trick in (f"{shell}%2F..", f"{shell}%3Flevel%3Dcore", f"{shell}%23x"):
+                with pytest.raises(MCPError, match="not an AAS id"):
+                    await session.read_resource(f"flexprod://aas/shells/{trick}")
 
     with mcp_over_http(stack) as url:
         _run(go, url)
@@ -163,3 +182,44 @@ def test_no_token_or_a_wrong_one_is_refused_and_a_viewer_cannot_order(stack: Sta
 async def _list_tools(url: str, token: str) -> None:
     async with http_session(url, token) as session:
         await session.list_tools()
+
+
+def test_a_requesters_order_waits_for_a_person_even_on_an_auto_server(stack: Stack) -> None:
+    audit = Audit()
+
+    async def go(url: str) -> dict[str, Any]:
+        async with http_session(url, REQUESTER) as session:
+            made = result_of(await session.call_tool("submit", {"task": TASK}))
+            refused = result_of(await session.call_tool(
+                "submit", {"task": "produce a titanium sheet with a hole"}))
+            assert refused["state"] == "refused"
+            return made
+
+    with mcp_over_http(stack, approval="auto", audit=audit) as url:
+        made = _run(go, url)
+    assert made["state"] == "awaiting_approval" and made["requested_by"] == "claude (requester)"
+    submits = [r for r in audit.records if r["tool"] == "submit"]
+    assert submits[0]["outcome"] == "awaiting_approval"
+    assert submits[0]["detail"] == f"order {made['id']}"
+    assert submits[1]["outcome"] == "refused" and "titanium" in submits[1]["detail"]
+    approve(stack, made["id"])  # a person lets it run (and the stock is free again after)
+
+
+def test_a_session_belongs_to_the_token_that_opened_it(stack: Stack) -> None:
+    hello = {"jsonrpc": "2.0", "id": 1, "method": "initialize", "params": {
+        "protocolVersion": "2025-06-18", "capabilities": {},
+        "clientInfo": {"name": "test", "version": "1"}}}
+    accept = {"Accept": "application/json, text/event-stream"}
+    with mcp_over_http(stack) as url:
+        opened = httpx.post(url, json=hello, headers=accept | {
+            "Authorization": f"Bearer {ADMIN}"})
+        assert opened.status_code == 200, opened.text
+        session = opened.headers["mcp-session-id"]
+        other = {"Authorization": f"Bearer {VIEWER}", "mcp-session-id": session}
+        listed = httpx.post(url, json={"jsonrpc": "2.0", "id": 2, "method": "tools/list"},
+                            headers=accept | other)
+        assert listed.status_code == 404 and "session" in listed.text
+        assert httpx.delete(url, headers=other).status_code == 404
+        own = httpx.delete(url, headers={"Authorization": f"Bearer {ADMIN}",
+                                         "mcp-session-id": session})
+        assert own.status_code == 200

@@ -54,7 +54,7 @@ def test_an_operator_plans_submits_and_a_person_approves(stack: Stack, tmp_path:
     trail = [json.loads(line) for line in audit.read_text().splitlines()]
     assert [r["tool"] for r in trail] == ["plan", "submit", "order_status"]
     assert {r["by"] for r in trail} == {"olga (operator)"}
-    assert trail[1]["args"]["task"] == TASK and trail[1]["outcome"] == "ok"
+    assert trail[1]["args"]["task"] == TASK and trail[1]["outcome"] == "awaiting_approval"
 
 
 def test_a_wrong_token_is_refused_with_the_reason(stack: Stack, tmp_path: Path) -> None:

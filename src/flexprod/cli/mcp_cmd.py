@@ -49,6 +49,24 @@ def _own_stack(plant: Path | None, time_scale: str, agent: str | None, db: Path 
     return urls.mes_url, stack
 
 
+def _check_known(mes: str) -> None:
+    """Over HTTP with ``--mes``, the tokens this server accepts must be the MES's: its own
+    token (``FLEXPROD_TOKEN``) is asked for at start, else every tool call would be a 401."""
+    import httpx
+
+    from flexprod.security.client import BearerAuth
+
+    try:
+        resp = httpx.get(f"{mes.rstrip('/')}/whoami", auth=BearerAuth(), timeout=10.0)
+    except httpx.HTTPError as exc:
+        fail(f"cannot reach the MES at {mes}: {exc}")
+    if resp.status_code in (401, 403):
+        fail(f"the MES at {mes} does not accept this server's token (FLEXPROD_TOKEN): give "
+             "the MCP server a token of that MES, and --tokens the MES's tokens file")
+    if resp.status_code != 200:
+        fail(f"{mes} answered GET /whoami with {resp.status_code}: is it a flexprod MES?")
+
+
 def _audit_to_stderr() -> None:
     """One plain line per tool call on stderr (an MCP host keeps it in the server's log)."""
     import logging
@@ -131,6 +149,8 @@ def register(app: typer.Typer) -> None:
             elif http and access.generated is not None:
                 fail("with --mes and --http, give the MES's tokens (--tokens FILE or "
                      "FLEXPROD_TOKEN): the MCP server accepts the tokens the MES knows")
+            elif http:
+                _check_known(mes)
             # the server's own token (resources it lists); over HTTP each tool call goes on
             # with its caller's. A running MES: FLEXPROD_TOKEN or the one it published
             token = (access.generated or access.internal) if stack is not None else None

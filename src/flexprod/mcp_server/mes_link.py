@@ -59,9 +59,13 @@ class MesLink:
     async def aclose(self) -> None:
         await self._http.aclose()
 
+    def auth(self, token: str | None) -> httpx.Auth:
+        """The caller's token, or (None) this process's own."""
+        return BearerAuth(token) if token is not None else self._auth
+
     async def _send(self, method: str, url: str, what: str, token: str | None,
                     **kwargs: Any) -> httpx.Response:
-        auth: httpx.Auth = BearerAuth(token) if token is not None else self._auth
+        auth = self.auth(token)
         try:
             resp = await self._http.request(method, url, auth=auth, **kwargs)
         except httpx.HTTPError as exc:

@@ -11,15 +11,19 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 from typing import TYPE_CHECKING, Annotated, Any
 
 from mcp.server.mcpserver import Context, MCPServer
 from mcp.server.mcpserver.exceptions import ResourceError
 from mcp.server.mcpserver.resources import FunctionResource
+from mcp.shared.exceptions import MCPError
+from mcp.types import INTERNAL_ERROR, INVALID_PARAMS
 from pydantic import Field
 
 from flexprod.mcp_server.mes_link import MesLink, MesRefused, aas_path_id
-from flexprod.mcp_server.session import caller_of
+from flexprod.mcp_server.redact import control_origins, without_plant_urls
+from flexprod.mcp_server.session import Caller, caller_of
 from flexprod.mcp_server.summaries import live_state
 
 if TYPE_CHECKING:
@@ -29,6 +33,8 @@ __all__ = ["aas_index", "list_aas_resources", "register_resources"]
 
 log = logging.getLogger(__name__)
 _JSON = "application/json"
+_B64URL = re.compile(r"[A-Za-z0-9_-]{1,2000}")
+_OWN = Caller(None, None)  # the server's own token (listed resources)
 
 
 async def aas_index(link: MesLink, token: str | None = None) -> list[dict[str, Any]]:
@@ -48,18 +54,28 @@ def _text(data: Any) -> str:
     return json.dumps(data, indent=1, ensure_ascii=False)
 
 
-async def _read(link: MesLink, path: str, token: str | None) -> str:
+async def _read(tools: PlantTools, path: str, caller: Caller) -> str:
+    """An AAS object as JSON, without the control services' addresses (:mod:`.redact`)."""
     try:
-        return _text(await link.aas(path, token=token))
+        text = _text(await tools.link.aas(path, token=caller.token))
+        twin = await tools.twins.twin(caller)
     except MesRefused as exc:
         raise ResourceError(str(exc)) from exc
+    return without_plant_urls(text, control_origins(twin))
 
 
-async def list_aas_resources(server: MCPServer, link: MesLink) -> int:
+def _path_id(value: str) -> str:
+    """A template's id (base64url, as the AAS API takes it): nothing else reaches a path."""
+    if not _B64URL.fullmatch(value):
+        raise ResourceError(f"{value[:80]!r} is not an AAS id in base64url (A-Z a-z 0-9 - _)")
+    return value
+
+
+async def list_aas_resources(server: MCPServer, tools: PlantTools) -> int:
     """Add every shell and submodel as a listed resource (read with the server's own token);
     how many. The templates still reach any of them if this fails."""
     try:
-        index = await aas_index(link)
+        index = await aas_index(tools.link)
     except MesRefused as exc:
         log.warning("the AAS shells and submodels are not listed: %s", exc)
         return 0
@@ -67,7 +83,7 @@ async def list_aas_resources(server: MCPServer, link: MesLink) -> int:
         path = item["uri"].removeprefix("flexprod://aas")
 
         async def read(path: str = path) -> str:
-            return await _read(link, path, None)
+            return await _read(tools, path, _OWN)
 
         name = f"{item['kind']} {item['idShort'] or item['id']}"
         server.add_resource(FunctionResource(
@@ -91,13 +107,14 @@ def register_resources(server: MCPServer, tools: PlantTools) -> None:
     @server.resource("flexprod://aas/shells/{shell}", mime_type=_JSON, name="AAS shell")
     async def shell(shell: str, ctx: Context) -> str:
         """An Asset Administration Shell (its id base64url-encoded)."""
-        return await _read(link, f"/shells/{shell}", (await caller_of(ctx, link)).token)
+        return await _read(tools, f"/shells/{_path_id(shell)}", await caller_of(ctx, link))
 
     @server.resource("flexprod://aas/submodels/{submodel}", mime_type=_JSON,
                      name="AAS submodel")
     async def submodel(submodel: str, ctx: Context) -> str:
         """A submodel (its id base64url-encoded): skills, functionalities, technical data."""
-        return await _read(link, f"/submodels/{submodel}", (await caller_of(ctx, link)).token)
+        return await _read(tools, f"/submodels/{_path_id(submodel)}",
+                           await caller_of(ctx, link))
 
     @server.resource("flexprod://orders/schema", mime_type=_JSON, name="order schema")
     async def order_schema() -> str:
@@ -110,37 +127,55 @@ def register_resources(server: MCPServer, tools: PlantTools) -> None:
     _register_prompts(server, tools)
 
 
+def _bad_argument(message: str) -> MCPError:
+    """A prompt's refusal that reaches the client with its reason (the SDK hides others)."""
+    return MCPError(code=INVALID_PARAMS, message=message)
+
+
 def _register_prompts(server: MCPServer, tools: PlantTools) -> None:
     from flexprod.agents.prompts import manager_prompt, operator_prompt
     from flexprod.agents.types import SkillStep
 
-    async def twin_and_state(ctx: Context) -> tuple[Any, Any]:
+    async def twin_and_state(ctx: Context) -> tuple[Any, Any, list[str]]:
         caller = await caller_of(ctx, tools.link)
-        plant = await tools.link.mes("GET", "/plant", token=caller.token)
-        return await tools.twins.twin(caller), live_state(plant)
+        try:
+            plant = await tools.link.mes("GET", "/plant", token=caller.token)
+            twin = await tools.twins.twin(caller)
+        except MesRefused as exc:
+            raise MCPError(code=INTERNAL_ERROR, message=str(exc)) from exc
+        return twin, live_state(plant), control_origins(twin)
 
     @server.prompt(name="manager", title="Manager agent")
     async def manager(ctx: Context, task: Annotated[str, Field(
-            description="what to produce, in plain words")]) -> str:
+            description="what to produce, in plain words", max_length=16384)]) -> str:
         """The manager agent's prompt for a task on this plant now (the paper's Table 2)."""
-        twin, state = await twin_and_state(ctx)
-        return manager_prompt(twin, task, state)
+        twin, state, origins = await twin_and_state(ctx)
+        return without_plant_urls(manager_prompt(twin, task, state), origins)
 
     @server.prompt(name="operator", title="Operator agent")
     async def operator(ctx: Context, module: Annotated[str, Field(
-            description="the module, e.g. cnc_1")], skill: Annotated[str, Field(
-            description="its skill, e.g. M1")], params: Annotated[str, Field(
-            description="the skill's parameters as a JSON object")] = "{}") -> str:
-        """An operator agent's prompt for one skill step (the paper's Table 3)."""
-        twin, state = await twin_and_state(ctx)
+            description="the module, e.g. cnc_1", max_length=200)], skill: Annotated[str, Field(
+            description="its skill, e.g. M1", max_length=200)], params: Annotated[str, Field(
+            description="the skill's parameters as a JSON object", max_length=16384)] = "{}"
+            ) -> str:
+        """An operator agent's prompt for one skill step (the paper's Table 3); the control
+        services' addresses are shown as ``<plant>``."""
+        twin, state, origins = await twin_and_state(ctx)
         mod = twin.description.module(module)
         if mod is None or mod.skill(skill) is None:
-            raise ValueError(f"no skill {skill!r} on module {module!r}")
+            skills = ", ".join(f"{m.id}/{s.id}" for m in twin.description.modules
+                               for s in m.skills)
+            raise _bad_argument(f"no skill {skill[:40]!r} on module {module[:40]!r} "
+                                f"(skills: {skills})")
         try:
-            values = json.loads(params)
+            values = json.loads(params, parse_constant=_no_constant)
         except ValueError as exc:
-            raise ValueError(f"params is not a JSON object: {exc}") from exc
+            raise _bad_argument(f"params is not a JSON object: {exc}") from exc
         if not isinstance(values, dict):
-            raise ValueError("params is not a JSON object")
+            raise _bad_argument("params is not a JSON object")
         step = SkillStep(skill=skill, module=module, params=values)
-        return operator_prompt(twin, step, state)
+        return without_plant_urls(operator_prompt(twin, step, state), origins)
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number JSON allows")

@@ -73,15 +73,17 @@ class PlantTools:
         self.twins = TwinCache(link)
 
     async def call(self, ctx: Context, tool: str, args: dict[str, Any], method: str,
-                   path: str, **kwargs: Any) -> Any:
-        """One MES request for a tool, audited with who asked and how it ended."""
+                   path: str, *, audited: bool = True, **kwargs: Any) -> Any:
+        """One MES request for a tool, audited with who asked and how it ended (a refusal
+        always; ``audited=False``: the tool records its own outcome)."""
         caller = await caller_of(ctx, self.link)
         try:
             answer = await self.link.mes(method, path, token=caller.token, **kwargs)
         except MesRefused as exc:
             self.audit.record(tool, caller, args, "refused", str(exc))
             raise ToolError(str(exc)) from exc
-        self.audit.record(tool, caller, args, "ok")
+        if audited:
+            self.audit.record(tool, caller, args, "ok")
         return answer
 
     async def overview(self, ctx: Context) -> dict[str, Any]:
@@ -98,9 +100,13 @@ class PlantTools:
 
     async def submit(self, ctx: Context, body: dict[str, Any]) -> dict[str, Any]:
         body = body | {"approval": self.approval}
-        made = await self.call(ctx, "submit", body, "POST", "/orders", json=body)
+        made = await self.call(ctx, "submit", body, "POST", "/orders", json=body, audited=False)
         caller = await caller_of(ctx, self.link)
         detail = await self._settled(int(made["id"]), caller.token)
+        # the trail says what became of it: awaiting_approval, refused (and why), running …
+        self.audit.record("submit", caller, body, str(detail.get("state")),
+                          f"order {made['id']}" + (f": {detail['reason']}"
+                                                   if detail.get("reason") else ""))
         out = order_brief(detail)
         if detail.get("state") == "awaiting_approval":
             out["next"] = (f"order {made['id']} is planned and waits for a person's approval "
@@ -155,7 +161,7 @@ def create_mcp_server(link: MesLink, *, approval: Approval = "manual",
     async def lifespan(server: MCPServer) -> AsyncIterator[dict[str, Any]]:
         if not listed:  # once per process (over HTTP every session enters it)
             listed.append(1)
-            await list_aas_resources(server, link)
+            await list_aas_resources(server, tools)
         yield {}
 
     server: MCPServer = MCPServer(

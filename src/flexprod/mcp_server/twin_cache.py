@@ -8,10 +8,10 @@ import asyncio
 from typing import Protocol
 
 import anyio
+import httpx
 
 from flexprod.errors import FlexprodError
 from flexprod.mcp_server.mes_link import MesLink, MesRefused
-from flexprod.security.client import BearerAuth
 from flexprod.twin.client import TwinClient
 from flexprod.twin.view import TwinPlant
 
@@ -35,13 +35,14 @@ class TwinCache:
         async with self._lock:
             if self._twin is None:
                 url = await self.link.aas_url(caller.token)
-                self._twin = await anyio.to_thread.run_sync(self._read, url, caller.token)
+                auth = self.link.auth(caller.token)
+                self._twin = await anyio.to_thread.run_sync(self._read, url, auth)
             return self._twin
 
     @staticmethod
-    def _read(url: str, token: str | None) -> TwinPlant:
+    def _read(url: str, auth: httpx.Auth) -> TwinPlant:
         try:
-            with TwinClient(url, auth=BearerAuth(token)) as client:
+            with TwinClient(url, auth=auth) as client:
                 return client.plant()
         except FlexprodError as exc:
             raise MesRefused(f"cannot read the plant's twin from {url}: {exc}") from exc

@@ -61,6 +61,7 @@ from flexprod.mes.store import ORDER_STATES
 from flexprod.model.order import Order, order_schema
 from flexprod.security.guard import AccessConfig, install_guard, principal_of
 from flexprod.security.policies import mes_policy
+from flexprod.security.tokens import Role
 from flexprod.security.strict_json import MAX_INT
 from flexprod.webdocs import create_app_with_offline_docs
 
@@ -254,8 +255,11 @@ def _order_routes(app: FastAPI, mes: Mes) -> None:
 
     @app.post("/orders", status_code=201, responses=_answers(*_WRITE))
     async def submit(body: OrderRequest, request: Request) -> dict[str, Any]:
+        """Accept an order. A requester's (an agent's) always waits for a person's approval."""
+        who = principal_of(request)
+        approval = "manual" if who is not None and who.role is Role.REQUESTER else body.approval
         return _brief(await mes.submit(body.task, body.workpiece, body.order,
-                                       requested_by=_who(request), approval=body.approval))
+                                       requested_by=_who(request), approval=approval))
 
     @app.post("/plans", responses=_answers(*_WRITE, 502))
     async def preview(body: PlanRequest) -> dict[str, Any]:

@@ -5,13 +5,17 @@ service            viewer                      operator                        a
 =================  ==========================  ==============================  ============
 plant control      GET anything                POST /{m}/functionalities/{f}   /faults,
                                                                                /admin/*
-MES                GET anything                POST /orders, /plans,           /plant/faults
-                                               /orders/{id}/*, /{m}/skills/{s}
+MES                GET anything                POST /orders/{id}/*,            /plant/faults
+                   (requester: POST /orders,   /{m}/skills/{s}
+                   /plans; its orders always
+                   wait for approval)
 AAS server         GET anything                POST …/invoke, …/invoke/$value  —
 MCP server         /mcp (each tool's request   —                               —
                    to the MES is checked there
                    with the same token)
 =================  ==========================  ==============================  ============
+
+The roles rank viewer < requester < operator < admin: each may do what the ones below it may.
 
 ``/_peer/*`` of a distributed plant needs ``peer`` (or ``admin``). The console's sign-in page,
 its static assets and ``POST /console/session`` (which checks the token it is given) are open
@@ -29,7 +33,8 @@ __all__ = ["aas_policy", "mcp_policy", "mes_policy", "plant_policy"]
 
 _READ = frozenset({"GET", "HEAD", "OPTIONS"})
 _FUNCTIONALITY = re.compile(r"^/[^/]+/functionalities/[^/]+/?$")
-_MES_OPERATOR = re.compile(r"^/(orders/?|plans/?|orders/[^/]+/(cancel|recover|approve)/?|"
+_MES_REQUESTER = re.compile(r"^/(orders|plans)/?$")
+_MES_OPERATOR = re.compile(r"^/(orders/[^/]+/(cancel|recover|approve)/?|"
                            r"[^/]+/skills/[^/]+/?)$")
 _INVOKE = re.compile(r"/submodel-elements/.+/invoke(/\$value)?/?$")
 
@@ -52,6 +57,8 @@ def mes_policy(method: str, path: str) -> Role | None:
         return None
     if method in _READ:
         return Role.VIEWER
+    if method == "POST" and _MES_REQUESTER.match(path):
+        return Role.REQUESTER  # a requester's order always waits for approval (mes.api)
     if method == "POST" and _MES_OPERATOR.match(path):
         return Role.OPERATOR
     return Role.ADMIN

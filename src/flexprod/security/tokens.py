@@ -44,9 +44,14 @@ MIN_TOKEN_LENGTH = 16
 
 
 class Role(enum.Enum):
-    """What a token may do; ``includes`` says whether it may do what another role may."""
+    """What a token may do; ``includes`` says whether it may do what another role may.
+
+    ``requester`` is for agents (an MCP host): it plans and orders, but every order it
+    submits waits for a person's approval, and it can neither approve nor reach a machine.
+    """
 
     VIEWER = "viewer"
+    REQUESTER = "requester"
     OPERATOR = "operator"
     ADMIN = "admin"
     PEER = "peer"
@@ -59,7 +64,7 @@ class Role(enum.Enum):
         return _RANK[self] >= _RANK[needed]
 
 
-_RANK = {Role.VIEWER: 1, Role.OPERATOR: 2, Role.ADMIN: 3}
+_RANK = {Role.VIEWER: 1, Role.REQUESTER: 2, Role.OPERATOR: 3, Role.ADMIN: 4}
 
 
 @dataclass(frozen=True)
