@@ -141,3 +141,24 @@ def test_a_requester_plans_and_orders_but_its_orders_wait_for_a_person(tmp_path:
         assert [e for e in sim.events.since(0) if e.kind == "call"] == []
     mes.store.close()
     assert not Role.REQUESTER.includes(plant_policy("POST", "/cnc_1/functionalities/drill"))
+
+
+def test_a_stock_refusal_names_the_orders_that_hold_the_stock(
+        api: tuple[TestClient, SimulatedPlant, Mes]) -> None:
+    """Orders waiting for approval keep their workpieces: a preview says so, not only that
+    there is no stock."""
+    client, _, mes = api
+    op = _as("operator-secret-0001")
+    task = {"task": "produce a steel sheet with a hole"}
+    for _ in range(10):
+        body = client.post("/plans", json=task, headers=op).json()
+        if body["outcome"] == "refused":
+            break
+        made = client.post("/orders", json=task | {"approval": "manual"}, headers=op).json()
+        for _ in range(200):
+            if mes.store.order(made["id"])["state"] == "awaiting_approval":
+                break
+            time.sleep(0.02)
+    assert body["outcome"] == "refused" and body["kind"] == "stock", body
+    assert "other orders hold workpieces: wp-steel-" in body["reason"]
+    assert "(awaiting_approval)" in body["reason"]

@@ -61,8 +61,8 @@ from flexprod.mes.store import ORDER_STATES
 from flexprod.model.order import Order, order_schema
 from flexprod.security.guard import AccessConfig, install_guard, principal_of
 from flexprod.security.policies import mes_policy
-from flexprod.security.tokens import Role
 from flexprod.security.strict_json import MAX_INT
+from flexprod.security.tokens import Role
 from flexprod.webdocs import create_app_with_offline_docs
 
 __all__ = ["ERROR_STATUS", "MAX_TASK_CHARS", "OrderRequest", "PlanRequest", "create_mes_app",

@@ -288,13 +288,25 @@ class Mes:
         down = modules_down(await self.mirror.bodies(sync=False), StepFailure(""))
         row = {"task": task, "order": data, "kind": "order"}
         try:
-            return await self._agent(self._plan_order, row, view, held, down,
-                                     long=len(task) > _LONG_TASK_CHARS)
+            plans = await self._agent(self._plan_order, row, view, held, down,
+                                      long=len(task) > _LONG_TASK_CHARS)
         except PlanRefused as exc:
             return [ProcessPlan(outcome="refused", task=task, reason=exc.reason,
                                 violations=exc.violations)]
         except AgentError as exc:
             raise MesError(f"the manager agent failed: {exc}") from exc
+        first = plans[0]
+        if first.outcome == "refused" and first.kind == "stock" and claimed:
+            first = first.model_copy(update={"reason": f"{first.reason}; {self._holders()}"})
+        return [first, *plans[1:]]
+
+    def _holders(self) -> str:
+        """Which orders hold which workpieces (a stock refusal may be only for now)."""
+        rows = [o for o in self.store.orders(ACTIVE_STATES + STUCK) if o["workpiece"]]
+        held = ", ".join(f"{o['workpiece']} by order {o['parent_id'] or o['id']} "
+                         f"({o['state']})" for o in rows[:10])
+        more = f" and {len(rows) - 10} more" if len(rows) > 10 else ""
+        return f"other orders hold workpieces: {held}{more}"
 
     async def approve(self, order_id: int, *, by: str | None = None) -> dict[str, Any]:
         """Let an order that awaits approval run (MesError if it needs none or has ended)."""
