@@ -16,6 +16,12 @@ Removed are the *unsafe* characters: C0 controls except newline and tab, DEL, C1
 isolate controls (U+202A..U+202E, U+2066..U+2069), which reorder what a reader sees. They are
 removed rather than replaced because the terminal gives them no width: removing keeps every
 table and wrap exactly as laid out (rich itself already strips BEL, BS, VT, FF and CR).
+
+A **task to be read into an order** needs more: removing the ESC of ``"\x1b[31m"`` leaves
+``[31m``, which a reader reads as "31 m". :func:`plain_text` removes every terminal escape
+sequence whole, as a terminal would not show it, so a reader reads the words a person saw
+(``flexprod.agents.understand.understand`` applies it for every reader); a control that
+separates words (CR, VT, FF) becomes a space.
 """
 
 from __future__ import annotations
@@ -23,11 +29,21 @@ from __future__ import annotations
 import json
 import re
 
-__all__ = ["UNSAFE_CHARS", "has_unsafe", "one_line", "quoted_data", "strip_control"]
+__all__ = ["UNSAFE_CHARS", "has_unsafe", "one_line", "plain_text", "quoted_data",
+           "strip_control"]
 
 #: characters that a terminal or a reader may act on instead of showing (see the module doc)
 UNSAFE_CHARS = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069]")
 _SPACE = re.compile(r"\s+")
+#: a terminal escape sequence, whole: a CSI (ESC [ or 8-bit CSI, parameters, final byte); an
+#: OSC, DCS, SOS, PM or APC string up to BEL or ST (unterminated: to the end, as a terminal
+#: swallows it); ESC and one character
+_ESCAPE_SEQUENCE = re.compile(
+    "(?:\x1b\\[|\x9b)[\x30-\x3f]*[\x20-\x2f]*[\x40-\x7e]?"
+    "|(?:\x1b[\\]PX^_]|[\x90\x98\x9d\x9e\x9f])[^\x07\x1b\x9c]*(?:\x07|\x1b\\\\|\x9c)?"
+    "|\x1b[\x20-\x2f]*[\x30-\x7e]?")
+#: controls that separate words: a space when they are removed from text to be read
+_SEPARATING = re.compile("[\r\x0b\x0c\x1c-\x1f\x85]")
 #: what :func:`quoted_data` escapes beyond JSON: braces, and the Unicode line separators
 _QUOTED_ESCAPES = {ord(c): f"\\u{ord(c):04x}" for c in "{}\u2028\u2029"}
 
@@ -35,6 +51,16 @@ _QUOTED_ESCAPES = {ord(c): f"\\u{ord(c):04x}" for c in "{}\u2028\u2029"}
 def has_unsafe(text: str) -> bool:
     """Whether ``text`` holds an unsafe character (a cheap test before copying it)."""
     return UNSAFE_CHARS.search(text) is not None
+
+
+def plain_text(text: str) -> str:
+    """``text`` as a reader is to read it: terminal escape sequences removed whole (CSI,
+    OSC/DCS strings up to their end, two-character escapes), controls that separate words
+    made spaces, every other unsafe character removed (see the module doc)."""
+    if not has_unsafe(text):
+        return text
+    out = _ESCAPE_SEQUENCE.sub("", text.replace("\r\n", "\n"))
+    return UNSAFE_CHARS.sub("", _SEPARATING.sub(" ", out))
 
 
 def strip_control(text: str) -> str:

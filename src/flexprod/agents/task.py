@@ -44,8 +44,11 @@ Chosen behaviour where wording is ambiguous (tested in tests/agents/test_agents_
 - Several products: a new product begins at a material or a stock id after "and" or a comma
   (with "a", "an", a number or "another" before a material); one that names no feature takes
   its neighbour's; "ship both", "send them all" ship every product.
-- Numbers with units (mm, cm, inch and ", µm, s, min, rpm, %) and numbers a parameter's name
-  follows ("3 passes") are measures; a bare number is refused.
+- Numbers with units (mm, cm, inch and ", µm, s, min, rpm, %), a unit written before its
+  number like a parameter's name ("rpm 3000") and numbers a parameter's name follows ("3
+  passes") are measures; a bare number is refused. A number keeps its sign ("-3 sheets" is
+  refused: a count is a positive whole number, at most the order model's ``MAX_QUANTITY``);
+  an identifier ("cnc_1", "wp-steel-3") is one word, never a number.
 - A returned product: "returned", "a customer return", "the customer sent back ...", "they
   will send it back". The imperative "send it back" ships the product (T2); "send it to the
   painting module" and "leave it in the storage" do not.

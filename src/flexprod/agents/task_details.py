@@ -20,10 +20,12 @@ from flexprod.agents.wording import (
     PRODUCT_MODIFIERS,
     PUNCT,
     UNITS,
+    is_numeral,
     number_value,
     stem,
     unit_of,
 )
+from flexprod.model.order import quantity_problem
 from flexprod.model.skills import order_parameters, storage_modules
 
 if TYPE_CHECKING:
@@ -68,6 +70,10 @@ _PLACEHOLDER = "wpref"
 EVERY_WORDS = frozenset({"both", "all", "them", "everything", "each", "every"})
 #: number words that only count things ("a pair of"), never measure them
 _COUNT_ONLY = frozenset({"pair", "couple", "dozen", "both", "one"})
+#: unit words that may come before their number ("rpm 3000"): not the short or ambiguous
+#: ones ("in 3", "min 5" is a minimum, "second 2" an ordinal)
+_UNIT_BEFORE = frozenset(u for u in UNITS if len(u) > 2 and u not in (
+    "min", "mins", "sec", "secs", "second"))
 
 
 @dataclass
@@ -93,7 +99,7 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
             out.ids.append((i, workpieces[tok]))
             out.reserved.add(i)
         elif number_value(tok) is not None and tok not in _COUNT_ONLY and nxt in UNITS and (
-                tok[:1].isdigit() or nxt not in ("in", "m", "s", "h")) and not (
+                is_numeral(tok) or nxt not in ("in", "m", "s", "h")) and not (
                 nxt == "in" and i + 2 < len(tokens) and tokens[i + 2] in DETERMINERS):
             dim, factor = UNITS[nxt]
             near = tuple(stems[j] for j in [*range(max(0, i - 3), i), *range(i + 2, i + 5)]
@@ -103,7 +109,7 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
                 continue
             out.measures.append(Measure(i, value, nxt, dim, factor, near))
             out.reserved.update((i, i + 1))
-        elif tok[:1].isdigit() and nxt is not None and stem(nxt) in vocab.count_words:
+        elif is_numeral(tok) and nxt is not None and stem(nxt) in vocab.count_words:
             # "3 passes": a number the word after it names, a parameter without a unit
             value = number_value(tok)
             if value is not None:
@@ -121,7 +127,19 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
                 and i not in out.reserved:
             out.slots.append((i, *places[tok]))
             out.reserved.add(i)
-        elif tok[:1].isdigit() and i not in out.reserved:
+        elif is_numeral(tok) and i > 0 and tokens[i - 1] in _UNIT_BEFORE \
+                and i - 1 not in out.reserved and nxt not in UNITS:
+            # "with rpm 3000": a unit written like a parameter's name, before its number
+            value = number_value(tok)
+            if value is not None:
+                unit = tokens[i - 1]
+                dim, factor = UNITS[unit]
+                near = tuple(stems[j] for j in [*range(max(0, i - 4), i - 1),
+                                                *range(i + 1, min(len(tokens), i + 4))]
+                             if tokens[j] not in PUNCT)
+                out.measures.append(Measure(i, value, unit, dim, factor, near))
+                out.reserved.update((i - 1, i))
+        elif is_numeral(tok) and i not in out.reserved:
             out.numbers.append(i)
         if stems[i] in vocab.module_stems and nxt in _MODULE_NOUNS:
             before = [t for t in tokens[max(0, i - 3):i] if t not in DETERMINERS]
@@ -252,13 +270,19 @@ def place_details(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
         what = "product" if before and before[-1] in _COUNT_BEFORE else \
             count_noun(tokens, i, vocab, by_start)
         if what == "product" and not counted:
-            req.quantity, counted = int(value), True
-            if value != int(value) or value < 1:
-                req.problems.append(("parameter", f"{word!r}: a quantity is a whole number"))
+            counted = True
+            problem = quantity_problem(value)  # the order model's limits, said in words
+            if problem is None:
+                req.quantity = int(value)
+            else:
+                req.problems.append(("parameter", problem))
         elif what == "feature" and value > 1:
             req.problems.append(("parameter", f"{word} {tokens[i + 1]}: this plant makes each "
                                  "feature once per workpiece; order one per workpiece"))
-        elif what is None and word[:1].isdigit() and i in details.numbers:
+        elif what == "feature" and value != 1:  # "-3 holes", "0 holes", "0.5 holes"
+            req.problems.append(("parameter", f"{word} {tokens[i + 1]}: a count is a positive "
+                                 "whole number; leave out what is not wanted"))
+        elif what is None and is_numeral(word) and i in details.numbers:
             req.problems.append(("parameter", f"{word!r}: a number without a unit; say what it "
                                  "is (for example '8 mm hole' or 'two sheets')"))
     if not counted and req.workpiece is None:

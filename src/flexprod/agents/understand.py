@@ -11,8 +11,11 @@ another: "5 mm deep" is ``depth_mm``); units are converted to the parameter's un
 
 What it cannot place it refuses, naming the detail: a material word the twin has no synonym
 for, a colour the twin does not have, a bare number, a stock id or a slot the plant does not
-have, a task in a language it does not read. An LLM reader (the LLM issue) plugs in behind
-the same :class:`OrderReader` protocol.
+have, a task in a language it does not read. When several things are wrong it names the
+most fundamental: the language, an unknown stock id, a material the plant does not have, a
+shape, a colour, then the details. :func:`understand` gives every reader the task as plain
+text (terminal escape sequences removed whole). An LLM reader (the LLM issue) plugs in
+behind the same :class:`OrderReader` protocol.
 """
 
 from __future__ import annotations
@@ -21,10 +24,13 @@ import re
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from pydantic import ValidationError
+
 from flexprod.agents.planner import best_target, stock
 from flexprod.agents.task import Measure, TaskRequest, read_products
 from flexprod.agents.wording import (
     GENERIC_COLOURS,
+    IDENTIFIER,
     MODIFIER_WORDS,
     SOLID_SHAPES,
     STOPWORDS,
@@ -36,14 +42,23 @@ from flexprod.agents.wording import (
 )
 from flexprod.errors import OrderError
 from flexprod.model.description import ModuleSpec, ParameterSpec, PlantDescription, SkillSpec
-from flexprod.model.order import MAX_PRODUCTS, Order, ProductOrder, check_order
+from flexprod.model.order import (
+    Order,
+    ProductOrder,
+    check_order,
+    products_problem,
+    quantity_problem,
+)
 from flexprod.model.skills import feature_parameters, order_parameters, storage_modules
 from flexprod.model.state import OUTSIDE, PlantState, WorkpieceState
+from flexprod.text_safety import plain_text
 from flexprod.twin.view import TwinPlant
 
 __all__ = ["KeywordReader", "OrderReader", "Understanding", "understand", "understand_order"]
 
-_ID_SHAPE = re.compile(r"(?<![A-Za-z0-9_-])[A-Za-z]+(?:[-_][A-Za-z0-9]+)*[-_]\d+(?![A-Za-z0-9_-])")
+#: a word shaped like an identifier (see :data:`~flexprod.agents.wording.IDENTIFIER`): it
+#: must be one of the plant's, else it is refused, never read as words or a number
+_ID_SHAPE = re.compile(r"(?<![A-Za-z0-9_-])" + IDENTIFIER + r"(?![A-Za-z0-9_-])", re.IGNORECASE)
 #: words that name a dimension of a parameter ("5 mm deep" is a depth)
 _DIMENSION_WORDS = {"deep": "depth", "wide": "width", "thick": "thick", "long": "length",
                     "high": "height", "tall": "height", "across": "diamet", "fast": "speed",
@@ -76,8 +91,17 @@ class OrderReader(Protocol):
 
 def understand(text: str, twin: TwinPlant, state: PlantState,
                reader: OrderReader | None = None) -> Understanding:
-    """The order a task means, read by ``reader`` (default: the built-in reader)."""
-    return (reader or KeywordReader()).read(text, twin, state)
+    """The order a task means, read by ``reader`` (default: the built-in reader).
+
+    Every reader reads the task as plain text (:func:`~flexprod.text_safety.plain_text`):
+    a terminal's escape sequences are no words of the customer, and left half in place
+    ("\\x1b[31m" without its ESC) they read as "31 m"."""
+    plain = plain_text(text)
+    got = (reader or KeywordReader()).read(plain, twin, state)
+    if plain != text:
+        got.notes.insert(0, "removed control characters (such as terminal escape codes) "
+                         "from the task")
+    return got
 
 
 def understand_order(order: Order, twin: TwinPlant, task: str | None = None) -> Understanding:
@@ -97,6 +121,9 @@ class KeywordReader:
     name = "built-in reader"
 
     def read(self, text: str, twin: TwinPlant, state: PlantState) -> Understanding:
+        """The order ``text`` asks for, or a refusal naming the most fundamental problem:
+        the language, an unknown stock id, a material the plant does not have, a shape it
+        does not have, a colour, then the details of each product (see :func:`_product`)."""
         plant = twin.description
         lang = foreign_language(text)
         if lang is not None:
@@ -106,39 +133,47 @@ class KeywordReader:
         masked, ids, unknown = _mask_ids(text, state, plant)
         if unknown:
             held = ", ".join(sorted(w.id for w, _ in stock(plant, state))) or "none"
-            return self._refuse(text, f"{unknown}: no such workpiece in the plant (in stock: "
-                                f"{held})", "stock")
-        colour = _unknown_colour(text, plant)
-        if colour is not None:
-            return self._refuse(text, colour, "parameter")
+            return self._refuse(text, f"{unknown}: no such workpiece (nor module) in the "
+                                f"plant (in stock: {held})", "stock")
+        masked, texts = _mask_texts(masked)
+        requests = read_products(masked, plant, ids)
+        notes = [n for req in requests for n in req.notes]
+        try:  # what a product is made of comes before how it looks and what is done to it
+            for req in requests:
+                _material(req, plant, state)
+        except OrderError as exc:
+            return self._refuse(text, str(exc), exc.kind, notes)
         shape = next((t for t in tokenize(text) if t in SOLID_SHAPES
                       and stem(t) not in {stem(s) for s in plant.shapes}), None)
         if shape is not None:
             return self._refuse(text, f"{shape}: this plant makes {', '.join(plant.shapes)}",
-                                "material")
-        masked, texts = _mask_texts(masked)
-        products: list[ProductOrder] = []
-        notes: list[str] = []
-        for req in read_products(masked, plant, ids):
-            notes.extend(req.notes)
-            try:
-                products.append(_product(req, plant, state))
-            except OrderError as exc:
-                return self._refuse(text, str(exc), exc.kind, notes)
-        if len(products) > MAX_PRODUCTS:  # one order, not a catalogue
-            return self._refuse(text, f"the task asks for {len(products)} products; one order "
-                                f"has at most {MAX_PRODUCTS}: split it", "parameter", notes)
+                                "material", notes)
+        colour = _unknown_colour(text, plant)
+        if colour is not None:
+            return self._refuse(text, colour, "parameter", notes)
+        too_many = products_problem(len(requests))  # one order, not a catalogue
+        if too_many is not None:
+            return self._refuse(text, too_many, "parameter", notes)
         try:
+            products = [_product(req, plant, state) for req in requests]
             products = _place_texts(products, texts, plant)
             order = check_order(Order(products=products, task=text), plant)
         except OrderError as exc:
             return self._refuse(text, str(exc), exc.kind, notes)
+        except ValidationError as exc:  # a reading the order model rejects: say why, in words
+            return self._refuse(text, _validation_text(exc), "parameter", notes)
         return Understanding(text, order=order, reader=self.name, notes=notes)
 
     def _refuse(self, text: str, reason: str, kind: str,
                 notes: list[str] | None = None) -> Understanding:
         return Understanding(text, reason=reason, kind=kind, reader=self.name,
                              notes=notes or [])
+
+
+def _validation_text(exc: ValidationError) -> str:
+    """A validation error of the order model as a refusal reason (no links, no types)."""
+    return "; ".join(f"{'.'.join(map(str, e['loc'])) or 'order'}: {e['msg']}"
+                     for e in exc.errors()[:3])
 
 
 def _mask_ids(text: str, state: PlantState, plant: PlantDescription
@@ -155,7 +190,8 @@ def _mask_ids(text: str, state: PlantState, plant: PlantDescription
             ids[word] = wp
             out = pattern.sub(f" {word} ", out)
     names = {m.id.lower() for m in plant.modules} | {
-        c.id.lower() for m in plant.modules for c in m.components}
+        c.id.lower() for m in plant.modules for c in m.components} | {
+        s.id.lower() for m in plant.modules for s in m.skills}
     unknown = next((m.group(0) for m in _ID_SHAPE.finditer(out)
                     if m.group(0).lower() not in names), None)
     return out, ids, unknown
@@ -255,16 +291,20 @@ def _material(req: TaskRequest, plant: PlantDescription, state: PlantState) -> s
 
 
 def _product(req: TaskRequest, plant: PlantDescription, state: PlantState) -> ProductOrder:
-    """One product line from one reading (see the module doc)."""
-    if req.problems:
-        kind, reason = req.problems[0]
-        raise OrderError(reason, kind=kind)
+    """One product line from one reading (see the module doc); the first problem raised is
+    the most fundamental: the material, an operation the plant lacks, then the details."""
+    material = _material(req, plant, state)
     if req.unknown_operations:
         ops = ", ".join(repr(o) for o in dict.fromkeys(req.unknown_operations))
         names = sorted({s.name for m in plant.modules for s in m.skills if s.kind == "process"})
         raise OrderError(f"the task asks for {ops}, which no skill of this plant does (its "
                          "processing skills: " + ", ".join(names) + ")", kind="operation")
-    material = _material(req, plant, state)
+    problem = quantity_problem(req.quantity)
+    if problem is not None:
+        req.problems.append(("parameter", problem))
+    if req.problems:
+        kind, reason = req.problems[0]
+        raise OrderError(reason, kind=kind)
     if not req.asks_for_something:
         names = sorted({s.name for m in plant.modules for s in m.skills if s.kind == "process"})
         raise OrderError("the task asks for nothing this plant can do (its processing "

@@ -21,6 +21,7 @@ __all__ = [
     "GENERIC_MATERIALS",
     "GENERIC_OPERATIONS",
     "GENERIC_SHAPES",
+    "IDENTIFIER",
     "MODIFIER_WORDS",
     "SOLID_SHAPES",
     "MATERIAL_TAILS",
@@ -34,6 +35,7 @@ __all__ = [
     "Clause",
     "clauses",
     "foreign_language",
+    "is_numeral",
     "number_value",
     "unit_of",
     "negated",
@@ -45,7 +47,13 @@ __all__ = [
 _URL = re.compile(r"\b[a-z][a-z0-9+.-]*://\S+", re.IGNORECASE)
 #: what a URL in a task looks like (removed before reading)
 URL_PATTERN = _URL
-_TOKEN = re.compile(r"\d+/\d+|\d+(?:\.\d+)?|[a-z0-9]+|[.,;:!?()%]")
+#: an identifier: letters joined by "-" or "_" to a part with a digit ("cnc_1", "wp-steel-3",
+#: "robot_7b"); one token, never a number ("cnc_1" is not the number 1)
+IDENTIFIER = r"[a-z][a-z0-9]*(?:[-_][a-z0-9]+)*?[-_][a-z]*\d[a-z0-9]*(?:[-_][a-z0-9]+)*"
+#: a minus sign that begins a number ("-3"), not one between two words or numbers ("5-8")
+_SIGN = r"(?:(?<![a-z0-9.])-)?"
+_TOKEN = re.compile(IDENTIFIER + "|" + _SIGN + r"\d+/\d+|" + _SIGN + r"\d+(?:\.\d+)?"
+                    r"|[a-z0-9]+|[.,;:!?()%]")
 PUNCT = frozenset(".,;:!?()")
 _TIMES_COUNT = re.compile(r"\bx(\d+)\b")
 _INCH_MARK = re.compile(r"(\d)\s*(?:\"|''|″|”)")
@@ -173,8 +181,10 @@ def stem(word: str) -> str:
 
 
 def tokenize(text: str) -> list[str]:
-    """Lower-case words and clause punctuation, URLs removed."""
+    """Lower-case words and clause punctuation, URLs removed. A number keeps its sign ("-3"
+    must not read as 3) and an identifier is one token ("cnc_1" must not read as 1)."""
     low = _URL.sub(" ", text.lower()).replace("µ", "u").replace("μ", "u")
+    low = low.replace("\u2212", "-")  # the minus sign
     low = _INCH_MARK.sub(r"\1 inch ", low)  # 1/2" is half an inch
     low = low.replace("&", " and ").replace("+", " and ")
     low = _TIMES_COUNT.sub(r"x \1", low)  # "x2" is "x 2"
@@ -314,15 +324,24 @@ def unit_of(unit: str | None) -> tuple[str, float] | None:
     return _PARAM_UNITS.get(unit.strip().lower())
 
 
+def is_numeral(token: str) -> bool:
+    """Whether a token is written in digits (``"8"``, ``"-3"``, ``"1/4"``; not ``"cnc_1"``),
+    as :func:`tokenize` makes them."""
+    return token.removeprefix("-")[:1].isdigit() and not re.fullmatch(IDENTIFIER, token)
+
+
 def number_value(token: str) -> float | None:
-    """``"8"`` → 8, ``"2.5"`` → 2.5, ``"two"`` → 2; ``None`` for anything else."""
+    """``"8"`` → 8, ``"-3"`` → -3, ``"2.5"`` → 2.5, ``"two"`` → 2; ``None`` for anything
+    else (an identifier such as ``"cnc_1"`` among it)."""
     if token in NUMBER_WORDS:
         return float(NUMBER_WORDS[token])
+    if not is_numeral(token):
+        return None
     try:
         if "/" in token:  # "1/4 inch"
             num, den = token.split("/", 1)
             return float(num) / float(den) if float(den) else None
-        return float(token) if token[:1].isdigit() else None
+        return float(token)
     except ValueError:
         return None
 

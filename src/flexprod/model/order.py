@@ -47,10 +47,14 @@ __all__ = [
     "order_schema",
     "order_text",
     "product_text",
+    "products_problem",
+    "quantity_problem",
     "resolve_destination",
 ]
 
+#: the most workpieces one product line makes (the model's validation and every reader use it)
 MAX_QUANTITY = 50
+#: the most product lines one order has: one order, not a catalogue
 MAX_PRODUCTS = 20
 RefusalKind = Literal["material", "operation", "stock", "parameter", "language", "nothing",
                       "rules"]
@@ -58,6 +62,29 @@ REFUSAL_KINDS: tuple[str, ...] = ("material", "operation", "stock", "parameter",
                                   "nothing", "rules")
 
 Params = dict[str, str | int | float | bool]
+
+
+def quantity_problem(quantity: float) -> str | None:
+    """Why ``quantity`` cannot be a product's quantity, in words (``None``: it can).
+
+    The same limits as :class:`ProductOrder`'s validation, so that a reader refuses a count a
+    customer wrote ("-3 sheets", "1000 sheets") with a reason instead of failing validation.
+    """
+    if not math.isfinite(quantity) or quantity != int(quantity) or quantity < 1:
+        return (f"{quantity:g}: a quantity is a positive whole number (1 to {MAX_QUANTITY} "
+                "workpieces)")
+    if quantity > MAX_QUANTITY:
+        return (f"{int(quantity)} workpieces: one order makes at most {MAX_QUANTITY} of a "
+                "product; split it into several orders")
+    return None
+
+
+def products_problem(count: int) -> str | None:
+    """Why an order cannot have ``count`` product lines, in words (``None``: it can)."""
+    if count > MAX_PRODUCTS:
+        return (f"the task asks for {count} products; one order has at most {MAX_PRODUCTS}: "
+                "split it")
+    return None
 
 
 class _Strict(BaseModel):
