@@ -29,6 +29,18 @@ def test_demo_json_makes_the_papers_product() -> None:
     assert out["calls"] == 29 and out["makespan_s"] > 0
 
 
+def test_demo_over_opc_ua_makes_the_same_product() -> None:
+    """``--protocol opcua``: a plant whose modules speak only OPC UA (issue 15)."""
+    result = runner.invoke(app, ["demo", "--json", "--time-scale", "instant",
+                                 "--protocol", "opcua"])
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.stdout)
+    assert out["outcome"] == "done" and out["calls"] == 29
+    assert out["workpiece"]["features"] == ["drilled"]
+    wrong = runner.invoke(app, ["demo", "--protocol", "modbus"])
+    assert wrong.exit_code == 64 and "expected rest or opcua" in wrong.output
+
+
 def test_demo_refused_exits_2_with_the_reason() -> None:
     result = runner.invoke(app, ["demo", "polish a wooden board", "--json", "--time-scale",
                                  "instant"])

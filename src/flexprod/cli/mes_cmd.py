@@ -483,6 +483,12 @@ def register(app: typer.Typer) -> None:
             "--approve", help="auto: orders run once planned; manual: every order waits, "
             "planned, until it is approved (POST /orders/{id}/approve, the console, "
             "flexprod approve N)")] = "auto",
+        protocol: Annotated[str, typer.Option(
+            "--protocol", callback=_check_protocol, metavar="[rest|opcua]",
+            help="how the MES reaches the modules: rest, or opcua (the plant also serves "
+            "OPC UA and the twin holds only opc.tcp:// addresses)")] = "rest",
+        opcua_port: Annotated[int, typer.Option(
+            "--opcua-port", help="with --protocol opcua: the OPC UA server's port")] = 4840,
     ) -> None:
         """Start the whole system (or, with --aas or --registry, only the MES) and keep it up."""
         if approve not in ("auto", "manual"):
@@ -506,7 +512,9 @@ def register(app: typer.Typer) -> None:
                           plant_state=plant_state or db.with_suffix(".plant.db"),
                           access=start_access(tokens, host, allow_host, cors_origin,
                                               internal=True),
-                          aas_anonymous_read=anonymous_read, approval=approval)
+                          aas_anonymous_read=anonymous_read, approval=approval,
+                          protocol="opcua" if protocol == "opcua" else "rest",
+                          opcua_port=opcua_port)
             urls = stack.start()
         except (FlexprodError, ValueError) as exc:
             fail(str(exc))
