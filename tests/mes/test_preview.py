@@ -25,7 +25,8 @@ from flexprod.security.tokens import Principal, Role, TokenSet
 from flexprod.twin.view import twin_from_description
 
 TOKENS = {"operator-secret-0001": Principal("olga", Role.OPERATOR),
-          "viewer-secret-00001": Principal("vic", Role.VIEWER)}
+          "viewer-secret-00001": Principal("vic", Role.VIEWER),
+          "requester-secret-01": Principal("claude", Role.REQUESTER)}
 
 
 @pytest.fixture
@@ -105,41 +106,32 @@ def test_planning_needs_an_operator_and_whoami_names_the_caller(
     assert denied.status_code == 403
 
 
-def test_a_requester_plans_and_orders_but_its_orders_wait_for_a_person(tmp_path: Path) -> None:
+def test_a_requester_plans_and_orders_but_its_orders_wait_for_a_person(
+        api: tuple[TestClient, SimulatedPlant, Mes]) -> None:
     """The role for agents (an MCP host): its order waits for approval even when it asks
     for none, and it can neither approve, nor run a skill service, nor call a machine."""
     from flexprod.security.policies import plant_policy
 
-    desc = load_description()
-    sim = SimulatedPlant(desc)
-    http = httpx.AsyncClient(transport=httpx.ASGITransport(app=create_control_app(sim)),
-                             base_url=CONTROL)
-    mes = Mes(OrderStore(tmp_path / "mes.db"), twin_from_description(desc, CONTROL),
-              make_agents("planner"), http=http)
-    agent = Principal("claude", Role.REQUESTER)
-    access = AccessConfig(tokens=TokenSet([*TOKENS.items(), ("requester-secret-01", agent)]),
-                          hosts=HostAllowlist(frozenset({"testserver"})))
-    with TestClient(create_mes_app(mes, access=access)) as client:
-        me = _as("requester-secret-01")
-        assert client.post("/plans", json={"task": "produce a steel sheet with a hole"},
-                           headers=me).json()["outcome"] == "planned"
-        made = client.post("/orders", json={"task": "produce a steel sheet with a hole",
-                                            "approval": "auto"}, headers=me)
-        assert made.status_code == 201, made.text
-        order_id = made.json()["id"]
-        for _ in range(200):
-            state = client.get(f"/orders/{order_id}", headers=me).json()["state"]
-            if state not in ("received", "planned"):
-                break
-            time.sleep(0.02)
-        assert state == "awaiting_approval"
-        assert client.post(f"/orders/{order_id}/approve", headers=me).status_code == 403
-        assert client.post(f"/orders/{order_id}/cancel", headers=me).status_code == 403
-        assert client.post("/storage_1/skills/S1", json={}, headers=me).status_code == 403
-        assert client.get("/whoami", headers=me).json() == {"name": "claude",
-                                                             "role": "requester"}
-        assert [e for e in sim.events.since(0) if e.kind == "call"] == []
-    mes.store.close()
+    client, sim, _ = api
+    me = _as("requester-secret-01")
+    assert client.post("/plans", json={"task": "produce a steel sheet with a hole"},
+                       headers=me).json()["outcome"] == "planned"
+    made = client.post("/orders", json={"task": "produce a steel sheet with a hole",
+                                        "approval": "auto"}, headers=me)
+    assert made.status_code == 201, made.text
+    order_id = made.json()["id"]
+    for _ in range(200):
+        state = client.get(f"/orders/{order_id}", headers=me).json()["state"]
+        if state not in ("received", "planned"):
+            break
+        time.sleep(0.02)
+    assert state == "awaiting_approval"
+    assert client.post(f"/orders/{order_id}/approve", headers=me).status_code == 403
+    assert client.post(f"/orders/{order_id}/cancel", headers=me).status_code == 403
+    assert client.post("/storage_1/skills/S1", json={}, headers=me).status_code == 403
+    assert client.get("/whoami", headers=me).json() == {"name": "claude",
+                                                         "role": "requester"}
+    assert [e for e in sim.events.since(0) if e.kind == "call"] == []
     assert not Role.REQUESTER.includes(plant_policy("POST", "/cnc_1/functionalities/drill"))
 
 

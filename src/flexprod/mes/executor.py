@@ -247,6 +247,17 @@ class Mes:
         out in the background. ``requested_by`` (who asked) goes into the audit trail.
         ``approval="manual"``: it waits, planned, for :meth:`approve` (with the MES's gate
         on "manual", every order does; a request cannot lift it)."""
+        task, data = self._order_input(task, order)
+        manual = "manual" in (self.config.approval, approval)
+        order_id = self.store.create_order(task, workpiece=workpiece, order=data,
+                                           requested_by=requested_by, needs_approval=manual)
+        self._spawn(order_id)
+        return self.store.order(order_id)
+
+    def _order_input(self, task: str | None, order: Order | None
+                     ) -> tuple[str, dict[str, Any] | None]:
+        """The task text and the order as data, an order checked against the twin at once
+        (:class:`~flexprod.errors.OrderError`: nothing is stored or planned)."""
         if not self._started:
             raise MesError("the MES is not started")
         data = None
@@ -256,27 +267,14 @@ class Mes:
             task = task or order.task or order_text(self.twin.description, order)
         if task is None or not task.strip():
             raise MesError("an order needs a task text or an order")
-        manual = "manual" in (self.config.approval, approval)
-        order_id = self.store.create_order(task.strip(), workpiece=workpiece, order=data,
-                                           requested_by=requested_by, needs_approval=manual)
-        self._spawn(order_id)
-        return self.store.order(order_id)
+        return task.strip(), data
 
     async def preview(self, task: str | None, workpiece: str | None = None,
                       order: Order | None = None) -> list[ProcessPlan]:
         """What the manager would plan for this order now, verified against the twin and
         the live plant, without storing or claiming anything: the plan someone (a person, an
         MCP host) looks at before submitting. A refusal is a plan with outcome ``refused``."""
-        if not self._started:
-            raise MesError("the MES is not started")
-        data = None
-        if order is not None:
-            order = check_order(order, self.twin.description)
-            data = order.model_dump(mode="json")
-            task = task or order.task or order_text(self.twin.description, order)
-        if task is None or not task.strip():
-            raise MesError("an order needs a task text or an order")
-        task = task.strip()
+        task, data = self._order_input(task, order)
         live = await self.mirror.state()
         claimed = self.store.claimed_workpieces()
         if workpiece is not None and (workpiece in claimed or workpiece not in live.workpieces):
