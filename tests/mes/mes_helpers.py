@@ -116,3 +116,16 @@ def stock_with(*extra: dict[str, Any]) -> list[dict[str, Any]]:
     """The reference stock plus extra workpieces (for ``POST /admin/reset``)."""
     desc = load_description()
     return [w.model_dump(mode="json") for w in desc.stock] + list(extra)
+
+
+def planner_mes(db: Path) -> tuple[SimulatedPlant, Mes]:
+    """A simulated reference plant and an MES with the built-in planner on it, in process
+    (for ``create_mes_app`` under a TestClient, which starts and stops the MES)."""
+    from flexprod.mes.agents import make_agents
+
+    desc = load_description()
+    sim = SimulatedPlant(desc)
+    http = httpx.AsyncClient(transport=httpx.ASGITransport(app=create_control_app(sim)),
+                             base_url=CONTROL)
+    return sim, Mes(OrderStore(db), twin_from_description(desc, CONTROL),
+                    make_agents("planner"), http=http)

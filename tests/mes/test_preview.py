@@ -7,22 +7,16 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-import httpx
 import pytest
 from fastapi.testclient import TestClient
-from mes_helpers import CONTROL
+from mes_helpers import planner_mes
 
-from flexprod.mes.agents import make_agents
 from flexprod.mes.api import create_mes_app
 from flexprod.mes.executor import Mes
-from flexprod.mes.store import OrderStore
-from flexprod.model import load_description
-from flexprod.plant.service import create_control_app
 from flexprod.plant.simulator import SimulatedPlant
 from flexprod.security.guard import AccessConfig
 from flexprod.security.hosts import HostAllowlist
 from flexprod.security.tokens import Principal, Role, TokenSet
-from flexprod.twin.view import twin_from_description
 
 TOKENS = {"operator-secret-0001": Principal("olga", Role.OPERATOR),
           "viewer-secret-00001": Principal("vic", Role.VIEWER),
@@ -31,12 +25,7 @@ TOKENS = {"operator-secret-0001": Principal("olga", Role.OPERATOR),
 
 @pytest.fixture
 def api(tmp_path: Path) -> Iterator[tuple[TestClient, SimulatedPlant, Mes]]:
-    desc = load_description()
-    sim = SimulatedPlant(desc)
-    http = httpx.AsyncClient(transport=httpx.ASGITransport(app=create_control_app(sim)),
-                             base_url=CONTROL)
-    mes = Mes(OrderStore(tmp_path / "mes.db"), twin_from_description(desc, CONTROL),
-              make_agents("planner"), http=http)
+    sim, mes = planner_mes(tmp_path / "mes.db")
     access = AccessConfig(tokens=TokenSet(TOKENS.items()),
                           hosts=HostAllowlist(frozenset({"testserver"})))
     with TestClient(create_mes_app(mes, access=access)) as client:

@@ -9,20 +9,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import httpx
 import pytest
 from fastapi.testclient import TestClient
-from mes_helpers import CONTROL, run
+from mes_helpers import planner_mes
 
-from flexprod.mes.agents import make_agents
 from flexprod.mes.api import create_mes_app
-from flexprod.mes.executor import Mes
-from flexprod.mes.store import OrderStore
-from flexprod.model import load_description
 from flexprod.model.order import MAX_QUANTITY
-from flexprod.plant.service import create_control_app
-from flexprod.plant.simulator import SimulatedPlant
-from flexprod.twin.view import twin_from_description
 
 #: tasks the reader refuses, and words the reason must hold
 REFUSED = [
@@ -35,15 +27,9 @@ REFUSED = [
 
 @pytest.fixture
 def client(tmp_path: Path) -> Iterator[TestClient]:
-    desc = load_description()
-    sim = SimulatedPlant(desc)
-    http = httpx.AsyncClient(transport=httpx.ASGITransport(app=create_control_app(sim)),
-                             base_url=CONTROL)
-    mes = Mes(OrderStore(tmp_path / "mes.db"), twin_from_description(desc, CONTROL),
-              make_agents("planner"), http=http)
+    _, mes = planner_mes(tmp_path / "mes.db")
     with TestClient(create_mes_app(mes)) as test_client:
         yield test_client
-    run(http.aclose())
     mes.store.close()
 
 
