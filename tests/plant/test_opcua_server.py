@@ -318,3 +318,20 @@ def test_a_taken_port_is_one_plant_error(open_plant: Served) -> None:
     server = OpcUaPlantServer(open_plant.plant, port=open_plant.opcua.port)
     with pytest.raises(PlantError, match="cannot listen"):
         asyncio.run(server.start())
+
+
+def test_a_method_runs_only_on_its_own_module_and_values_carry_their_time(
+        served: Served) -> None:
+    """A method called through another object (another module, the Server object) is
+    BadMethodInvalid and runs nothing; every value has a SourceTimestamp (historians)."""
+    async def work(client: Client, ns: int) -> None:
+        method = ua.NodeId.from_string(f"ns={ns};s=cnc_1.start_spindle")
+        for parent in (f"ns={ns};s=painting_1", "i=2253"):
+            with pytest.raises(ua.UaStatusCodeError) as refused:
+                await client.get_node(parent).call_method(method, "wrong-object-1", 3000)
+            assert refused.value.code == ua.StatusCodes.BadMethodInvalid
+        data = await (await child(client, ns, "cnc_1", "busy")).read_data_value()
+        assert data.SourceTimestamp is not None
+
+    with_client(served, work)
+    assert not [e for e in served.plant.events.since(0) if e.kind == "call"]

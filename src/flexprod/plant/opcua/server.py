@@ -15,6 +15,7 @@ import functools
 import json
 import logging
 from collections.abc import AsyncIterator, Callable, Coroutine
+from datetime import UTC
 from typing import Any
 
 from asyncua import Server, ua
@@ -56,6 +57,7 @@ REFRESH_S = 0.5
 #: a call still running after this long (wall seconds) is shown busy right away
 BUSY_AFTER_S = 0.05
 _DENIED = ua.StatusCode(ua.UInt32(ua.StatusCodes.BadUserAccessDenied))
+_NOT_HERE = ua.StatusCode(ua.UInt32(ua.StatusCodes.BadMethodInvalid))
 
 
 def namespace_uri(plant_id: str) -> str:
@@ -152,6 +154,9 @@ class OpcUaPlantServer:
 
     def _method(self, module: str, func: FunctionalitySpec) -> Callable[..., Any]:
         async def run(parent: ua.NodeId, *args: ua.Variant) -> Any:
+            # a method is called on its module's object, never through another object
+            if parent != self._modules[module].obj.nodeid:
+                return _NOT_HERE
             return await self._call(module, func, args)
         return run
 
@@ -251,7 +256,9 @@ class OpcUaPlantServer:
         if self.server is None or self._written.get(nid, _UNSET) == value:
             return
         self._written[nid] = value
-        await self.server.write_attribute_value(nid, ua.DataValue(variant(value, kind)))
+        now = ua.DateTime.now(UTC)  # historians and SCADA order values by it
+        await self.server.write_attribute_value(nid, ua.DataValue(
+            variant(value, kind), SourceTimestamp=now, ServerTimestamp=now))
 
 
 _UNSET = object()
