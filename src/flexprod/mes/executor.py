@@ -46,6 +46,7 @@ from flexprod.mes.locks import AdmissionGate, ModuleLocks, Route, route_of
 from flexprod.mes.mirror import PlantMirror
 from flexprod.mes.observe import (
     effect_problems,
+    made_before,
     observed_modules,
     product_problems,
     touched_modules,
@@ -1062,9 +1063,12 @@ class Mes:
         model = self._uses_model
         # the built-in operator plans on the modules the step touches (the order holds
         # them); a model is shown the whole plant and the module's recent events
-        state = await (self.mirror.state() if model else self._touched_state(order_id, idx,
-                                                                             step))
+        state = await (self.mirror.state() if model else self._touched_state(
+            order_id, idx, step, replan=round_ > 1))
         self._remember_product(order_id, state)
+        if round_ > 1 and self._made_before(order_id, idx, step, round_, state):
+            await self._plan_release(order_id, idx, step, round_, state)
+            return
         try:
             calls, state = await self._release_first(step, state)
             events: list[str] = []
@@ -1105,16 +1109,45 @@ class Mes:
                        f"{len(calls)} call{plural}: {names}.",
                        {"round": round_, "backend": plan.backend})
 
-    async def _touched_state(self, order_id: int, idx: int, step: SkillStep) -> PlantState:
+    def _made_before(self, order_id: int, idx: int, step: SkillStep, round_: int,
+                     state: PlantState) -> bool:
+        """Whether this step's earlier rounds already made its effect (:func:`made_before`)."""
+        wp = self._step_workpiece(order_id, idx)
+        earlier = [e for r in range(1, round_) for e in self._call_events(order_id, idx, r)]
+        return wp is not None and made_before(self.twin.description, step, wp, state, earlier)
+
+    async def _plan_release(self, order_id: int, idx: int, step: SkillStep, round_: int,
+                            state: PlantState) -> None:
+        """Finish a step whose effect an earlier round made: only the calls after which the
+        module may hand the workpiece over (a call failed after the work was done, e.g.
+        because someone drove the machine from outside the MES)."""
+        found = release_calls(self.twin, state, step.module)
+        calls: list[dict[str, Any]] = [
+            {"module": step.module, "functionality": c.action, "url": c.url,
+             "params": c.params, "description": c.description} for c in found]
+        names = ", ".join(c.action for c in found) or "nothing to do"
+        with self.store.batch("store a release plan"):
+            self.store.add_calls(order_id, idx, round_, calls)
+            self.store.set_step(order_id, idx, "running", rounds=round_)
+            self._emit(order_id, f"operator:{step.module}", "plan",
+                       f"{step.skill} on {step.module} is already made (round "
+                       f"{round_ - 1}); only the release is left: {names}.",
+                       {"round": round_, "backend": "release"})
+
+    async def _touched_state(self, order_id: int, idx: int, step: SkillStep, *,
+                             replan: bool = False) -> PlantState:
         """The live state of the modules the step touches. A station step after the first
         of its segment works on a module the order has held since it last observed it, so
         the mirror is current; a transport takes the robot (others may have used it) and a
-        first step enters its module: the plant's events are read first."""
+        first step enters its module: the plant's events are read first. A ``replan`` (a
+        call failed) always reads them: the module may have been driven from outside the
+        MES (a person at the machine, another client), and nothing may be done twice."""
         mod = self.twin.description.module(step.module)
         held = idx > _segment_start(self.store.order(order_id)) and mod is not None and \
             not is_mover(mod)
+        sync: bool | Literal["quiet"] = True if replan else False if held else "quiet"
         return await self.mirror.state(touched_modules(self.twin.description, step),
-                                       sync=False if held else "quiet")
+                                       sync=sync)
 
     async def _release_first(self, step: SkillStep, state: PlantState
                              ) -> tuple[list[dict[str, Any]], PlantState]:

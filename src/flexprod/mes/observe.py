@@ -20,7 +20,8 @@ from flexprod.model.order import ProductOrder, resolve_destination
 from flexprod.model.skills import applied_parameters, same_value, step_done
 from flexprod.model.state import OUTSIDE, PlantState
 
-__all__ = ["effect_problems", "observed_modules", "product_problems", "touched_modules"]
+__all__ = ["effect_problems", "made_before", "observed_modules", "product_problems",
+           "touched_modules"]
 
 
 def touched_modules(plant: PlantDescription, step: SkillStep) -> list[str]:
@@ -63,6 +64,27 @@ def _applied(plant: PlantDescription, step: SkillStep, wp_id: str,
             elif name not in got and any(name in (e.get("params") or {}) for e in events):
                 out.append(f"{feature}: the plant applied no {name} (asked {value})")
     return out
+
+
+def made_before(plant: PlantDescription, step: SkillStep, wp_id: str, state: PlantState,
+                earlier: list[dict[str, Any]]) -> bool:
+    """Whether the step's own earlier calls (``earlier``: their events) already made what
+    its skill adds, with the step's parameters, and the plant still shows it on the
+    workpiece at the module. A re-plan then only has to release the workpiece: the goal
+    alone would ask for the feature again (as a rework does), and it would be made twice."""
+    mod = plant.module(step.module)
+    skill = mod.skill(step.skill) if mod else None
+    wp = state.workpieces.get(wp_id)
+    where = state.location(wp_id)
+    if skill is None or skill.kind not in ("check", "process") or wp is None \
+            or where is None or where.module != step.module:
+        return False
+    adds = set(skill.adds_features) | set(skill.adds_checks)
+    made = {name for e in earlier if wp_id in (e.get("workpiece"), *(e.get("workpieces") or []))
+            for key in ("added_features", "added_checks")
+            for name in ((e.get("data") or {}).get(key) or [])}
+    return bool(adds) and adds <= made and adds <= {*wp.features, *wp.checks} \
+        and not _applied(plant, step, wp_id, earlier)
 
 
 def effect_problems(plant: PlantDescription, step: SkillStep, wp_id: str, seen: PlantState,
