@@ -335,3 +335,40 @@ def test_a_method_runs_only_on_its_own_module_and_values_carry_their_time(
 
     with_client(served, work)
     assert not [e for e in served.plant.events.since(0) if e.kind == "call"]
+
+
+@pytest.mark.slow
+def test_a_long_call_leaves_its_connection_free() -> None:
+    """A call of 2 wall seconds (select_color, 10 s at x5) on a client with asyncua's default
+    watchdog (a read every second, on the same connection): reads are answered meanwhile and
+    the connection outlives the call."""
+    plant = SimulatedPlant(load_description(), time_scale="5")
+    app = create_control_app(plant)
+    opcua = serve_opcua(app, plant, port=free_port())
+    rest = ServerThread(app, name="plant control services").start()
+
+    async def go() -> tuple[list[bool], Any, float]:
+        client = Client(opcua.endpoint)  # watchdog_intervall 1 s, as uacall's
+        async with client:
+            ns = await client.get_namespace_index(opcua.namespace_uri)
+            painter = await child(client, ns, "painting_1")
+            busy = await child(client, ns, "painting_1", "busy")
+            call = asyncio.ensure_future(painter.call_method(f"{ns}:select_color", "long-1",
+                                                             "red"))
+            seen: list[bool] = []
+            started = asyncio.get_running_loop().time()
+            while not call.done():
+                seen.append(bool(await busy.read_value()))
+                await asyncio.sleep(0.2)
+            answer = json.loads(await call)
+            took = asyncio.get_running_loop().time() - started
+            assert await (await child(client, ns, "painting_1", "vars", "color")
+                          ).read_value() == "red"
+            return seen, answer, took
+
+    try:
+        seen, answer, took = asyncio.run(go())
+    finally:
+        rest.stop()
+    assert answer["ok"] is True and took >= 1.5
+    assert len(seen) >= 5 and True in seen  # read while the call ran, on its connection

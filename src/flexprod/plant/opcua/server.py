@@ -32,6 +32,7 @@ from flexprod.plant.opcua.access import (
     method_role,
 )
 from flexprod.plant.opcua.arguments import check_size, params_of, plain, request_id_of, variant
+from flexprod.plant.opcua.concurrency import answer_calls_concurrently
 from flexprod.plant.opcua.events import PlantEvents, events_body
 from flexprod.plant.opcua.nodes import (
     PLANT_OBJECT,
@@ -56,6 +57,11 @@ ENDPOINT_PATH = "/flexprod/"
 REFRESH_S = 0.5
 #: a call still running after this long (wall seconds) is shown busy right away
 BUSY_AFTER_S = 0.05
+#: connections at once, and how long one may stay without an activated session (seconds)
+MAX_CONNECTIONS = 256
+ACTIVATION_S = 10.0
+#: how long a stop waits for the calls in flight (wall seconds)
+STOP_WAIT_S = 5.0
 _DENIED = ua.StatusCode(ua.UInt32(ua.StatusCodes.BadUserAccessDenied))
 _NOT_HERE = ua.StatusCode(ua.UInt32(ua.StatusCodes.BadMethodInvalid))
 
@@ -85,6 +91,7 @@ class OpcUaPlantServer:
         self._events: PlantEvents | None = None
         self._written: dict[ua.NodeId, Any] = {}
         self._pump: asyncio.Task[None] | None = None
+        self._calls: set[asyncio.Task[bool]] = set()
 
     @property
     def endpoint(self) -> str:
@@ -108,6 +115,9 @@ class OpcUaPlantServer:
         await server.set_application_uri(f"{self.namespace_uri}:server")
         ns = self.namespace_index = await server.register_namespace(self.namespace_uri)
         await self._build(server, ns)
+        # bounds for clients that connect and never open a session, and for how many connect
+        server.iserver.max_connections = MAX_CONNECTIONS
+        server.iserver.max_pending_activation_seconds = ACTIVATION_S
         try:
             await server.start()
         except OSError as exc:
@@ -115,6 +125,7 @@ class OpcUaPlantServer:
                 await server.stop()
             raise PlantError(f"cannot listen on {self.host}:{self.port} for OPC UA: {exc}"
                              ) from exc
+        self._calls = answer_calls_concurrently(server)
         self.server = server
         await self.refresh()
         self._pump = asyncio.create_task(self._follow_events(), name="flexprod-opcua-events")
@@ -127,6 +138,8 @@ class OpcUaPlantServer:
             with contextlib.suppress(asyncio.CancelledError):
                 await self._pump
             self._pump = None
+        if self._calls:  # calls in flight end (the plant finishes what it started)
+            await asyncio.wait(set(self._calls), timeout=STOP_WAIT_S)
         if self.server is not None:
             await self.server.stop()
             self.server = None
