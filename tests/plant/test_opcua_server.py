@@ -372,3 +372,17 @@ def test_a_long_call_leaves_its_connection_free() -> None:
         rest.stop()
     assert answer["ok"] is True and took >= 1.5
     assert len(seen) >= 5 and True in seen  # read while the call ran, on its connection
+
+
+def test_a_huge_refused_value_is_not_echoed(served: Served) -> None:
+    """A 60 KiB colour is refused; the reason quotes an excerpt, not the whole value (it goes
+    to last_error, the event log and every event subscriber)."""
+    async def work(client: Client, ns: int) -> str:
+        with pytest.raises(ua.UaStatusCodeError):
+            await call(client, ns, "painting_1", "select_color", "huge-1", "x" * 60_000)
+        return str(await value(client, ns, "painting_1", "last_error"))
+
+    reason = with_client(served, work)
+    assert "is not one of" in reason and len(reason) < 1_000
+    refused = [e for e in served.plant.events.since(0) if e.kind == "refused"]
+    assert refused and len(refused[-1].message) < 1_000

@@ -53,6 +53,7 @@ __all__ = [
     "parse_description",
     "reference_plant_path",
     "reference_problems",
+    "short_repr",
     "yaml_problem",
 ]
 
@@ -541,21 +542,21 @@ def _check_var(var: StateVarSpec, module_ids: AbstractSet[str], fail: Any, path:
         if not var.values:
             fail(path, "an enum state variable needs 'values'")
         elif var.initial not in var.values:
-            fail(f"{path}.initial", f"{_short(var.initial)} is not one of "
-                 f"{_short(var.values, 200)}")
+            fail(f"{path}.initial", f"{short_repr(var.initial)} is not one of "
+                 f"{short_repr(var.values, 200)}")
     elif var.type == "bool" and not isinstance(var.initial, bool):
         fail(f"{path}.initial", "a bool state variable needs true or false")
     elif var.type == "module":
         if not (isinstance(var.initial, str) and var.initial in module_ids
                 or var.initial in (var.values or [])):
-            fail(f"{path}.initial", f"{_short(var.initial)} is not a module id or one of "
-                 f"{_short(var.values, 200)}")
+            fail(f"{path}.initial", f"{short_repr(var.initial)} is not a module id or one of "
+                 f"{short_repr(var.values, 200)}")
     elif (var.type in ("int", "float", "str") and var.initial is not None
           and not _scalar_of(var.type, var.initial)):
         # a list or mapping here would be copied into every state answer and event
         fail(f"{path}.initial", f"a {var.type} state variable needs a single "
              f"{'finite number' if var.type == 'float' else var.type} (or null), "
-             f"not {type(var.initial).__name__} {_short(var.initial)}")
+             f"not {type(var.initial).__name__} {short_repr(var.initial)}")
 
 
 def _scalar_of(kind: str, value: Any) -> bool:
@@ -574,7 +575,7 @@ _REPR.maxlist = _REPR.maxdict = _REPR.maxset = 50
 _REPR.maxstring = _REPR.maxother = 200
 
 
-def _short(value: Any, limit: int = 60) -> str:
+def short_repr(value: Any, limit: int = 60) -> str:
     """``repr(value)`` cut to ``limit`` characters (a refused value may be huge)."""
     text = _REPR.repr(value)
     return text if len(text) <= limit else text[: limit - 1] + "…"

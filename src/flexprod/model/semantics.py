@@ -24,6 +24,7 @@ from flexprod.model.description import (
     ParameterSpec,
     PlantDescription,
     SkillSpec,
+    short_repr,
 )
 from flexprod.model.expressions import PlaceRef, parse_condition, parse_effect
 from flexprod.model.state import OUTSIDE, PlantState, WorkpieceState
@@ -92,13 +93,13 @@ def coerce_value(par: ParameterSpec, value: Any, plant: PlantDescription) -> Any
 
     if par.type in ("int", "float"):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise bad(f"expected a number, got {value!r}",
+            raise bad(f"expected a number, got {short_repr(value)}",
                       {"minimum": par.minimum, "maximum": par.maximum})
         if not _finite(value):
-            raise bad(f"expected a finite number, got {value!r}")
+            raise bad(f"expected a finite number, got {short_repr(value)}")
         if par.type == "int":
             if isinstance(value, float) and not value.is_integer():
-                raise bad(f"expected an integer, got {value!r}")
+                raise bad(f"expected an integer, got {short_repr(value)}")
             value = int(value)
         if (par.minimum is not None and value < par.minimum) or (
             par.maximum is not None and value > par.maximum
@@ -109,16 +110,16 @@ def coerce_value(par: ParameterSpec, value: Any, plant: PlantDescription) -> Any
         return value
     if par.type == "bool":
         if not isinstance(value, bool):
-            raise bad(f"expected true or false, got {value!r}", [True, False])
+            raise bad(f"expected true or false, got {short_repr(value)}", [True, False])
         return value
     if not isinstance(value, str):
-        raise bad(f"expected a string, got {value!r}")
+        raise bad(f"expected a string, got {short_repr(value)}")
     if (par.type == "enum" or par.enum) and value not in (par.enum or []):
-        raise bad(f"{value!r} is not one of {par.enum}", par.enum)
+        raise bad(f"{short_repr(value)} is not one of {par.enum}", par.enum)
     if par.type == "module":
         ids = [m.id for m in plant.modules]
         if value not in ids:
-            raise bad(f"{value!r} is not a module of this plant", ids)
+            raise bad(f"{short_repr(value)} is not a module of this plant", ids)
     return value
 
 
