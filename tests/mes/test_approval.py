@@ -78,11 +78,13 @@ def test_an_approved_order_of_two_workpieces_runs_both(tmp_path: Path) -> None:
     async def go() -> None:
         async with harness(tmp_path / "mes.db", agents=make_agents("planner")) as h:
             order = await h.mes.submit(TWO, approval="manual")
-            await _until(h.mes, order["id"], "awaiting_approval")
+            waiting = await _until(h.mes, order["id"], "awaiting_approval")
+            assert waiting["started_at"] is None  # it has not started: it waits
             await h.mes.approve(order["id"])
             done = await h.mes.wait(order["id"], timeout_s=60)
             assert done["state"] == "done", done["reason"]
             assert all(j["state"] == "done" for j in h.mes.store.jobs(order["id"]))
+            assert h.mes.store.order(order["id"])["started_at"] is not None
 
     run(go())
 

@@ -713,7 +713,9 @@ class Mes:
         head = plans[0]
         self.store.set_plan_only(order_id, head.model_dump(mode="json")
                                  | {"steps": [], "workpieces": [p.workpiece for p in plans]})
-        self.store.set_state(order_id, "running")
+        # an order awaiting approval has not started (its start time is its approval's)
+        waits = self.store.order(order_id)["approval"] == "required"
+        self.store.set_state(order_id, "planned" if waits else "running")
         self._emit(order_id, "manager", "plan",
                    f"Manager agent ({head.backend}) planned {len(plans)} workpieces: "
                    + ", ".join(str(p.workpiece) for p in plans), {"rounds": head.rounds})
