@@ -149,3 +149,37 @@ def test_a_fault_from_the_page_holds_an_order_and_says_where_the_piece_is(
         page.goto(f"{stack.urls.mes_url}/console/faults")
         page.get_by_test_id("clear-faults").click()
         expect(page.get_by_test_id("armed")).to_have_text("[]")
+
+
+#: the page's event stream opens 2 s late (a slow network, a busy machine): what happens
+#: meanwhile is in no event the page will get
+LATE_STREAM = """
+const RealEventSource = window.EventSource;
+window.EventSource = function (url) {
+  const listeners = [];
+  setTimeout(() => {
+    const real = new RealEventSource(url);
+    for (const [kind, fn] of listeners) real.addEventListener(kind, fn);
+  }, 2000);
+  return {addEventListener: (kind, fn) => listeners.push([kind, fn])};
+};
+"""
+
+
+def test_what_happens_before_the_stream_opens_is_not_missed(page: Page, stack: Stack) -> None:
+    """Found in CI under load: an order page rendered before the order was planned never
+    showed its approve button. A page catches up when its stream opens."""
+    import httpx
+
+    assert stack.urls is not None
+    page.add_init_script(LATE_STREAM)
+    made = httpx.post(f"{stack.urls.mes_url}/orders", json={"task": TASK, "approval": "manual"},
+                      headers={"Authorization": f"Bearer {stack.token}"}, timeout=30)
+    assert made.status_code == 201, made.text
+    page.goto(f"{stack.urls.mes_url}/console/orders/{made.json()['id']}")
+    expect(page.get_by_test_id("order-state")).to_have_text("awaiting_approval")
+    # discarded at once, before the stream is open: its one event is never streamed
+    discarded = httpx.post(f"{stack.urls.mes_url}/orders/{made.json()['id']}/cancel",
+                           headers={"Authorization": f"Bearer {stack.token}"}, timeout=30)
+    assert discarded.status_code == 200, discarded.text
+    expect(page.get_by_test_id("order-state")).to_have_text("cancelled", timeout=10_000)

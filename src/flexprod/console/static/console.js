@@ -124,6 +124,9 @@ const flexprod = (() => {
   }
   if (document.body && document.body.dataset.stream) {
     const stream = new EventSource(document.body.dataset.stream);
+    // what happened between the page's rendering and the stream's (re)connection is in no
+    // event of the stream: catch up once on every open
+    stream.addEventListener("open", refreshSoon);
     stream.addEventListener("plant", refreshSoon);
     stream.addEventListener("order", refreshSoon);
   }
