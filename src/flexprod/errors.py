@@ -112,7 +112,12 @@ class UnknownFunctionalityError(PlantError):
 
 
 class ParameterError(PlantError):
-    """A parameter is missing, unknown, of the wrong type or out of range."""
+    """A parameter is missing, unknown, of the wrong type or out of range.
+
+    ``problem`` says which, for protocols that mark the argument at fault (OPC UA's
+    per-argument status codes): ``missing``, ``unknown``, ``type``, ``range``, ``value`` (not
+    one of the allowed), ``count`` (too many arguments); None when no one argument is at fault.
+    """
 
     def __init__(
         self,
@@ -121,9 +126,11 @@ class ParameterError(PlantError):
         parameter: str | None = None,
         allowed: Any = None,
         state: dict[str, Any] | None = None,
+        problem: str | None = None,
     ):
         self.parameter = parameter
         self.allowed = allowed
+        self.problem = problem
         super().__init__(message, state=state)
 
 

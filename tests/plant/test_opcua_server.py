@@ -146,7 +146,7 @@ def test_a_refused_call_is_bad_and_last_error_says_why(served: Served) -> None:
             await call(client, ns, "cnc_1", "drill", "bad-type", "six")
         error = json.loads(await value(client, ns, "cnc_1", "last_error"))
         assert error["error"]["parameter"] == "diameter_mm"
-        with pytest.raises(ua.uaerrors.BadInvalidArgument):
+        with pytest.raises(ua.uaerrors.BadTooManyArguments):
             await call(client, ns, "robotino_7", "undock", "too-many", "extra")
         with pytest.raises(ua.uaerrors.BadInvalidArgument):  # as large as no REST body may be
             await call(client, ns, "painting_1", "print_pattern", "big", "x" * 70_000)
@@ -386,3 +386,26 @@ def test_a_huge_refused_value_is_not_echoed(served: Served) -> None:
     assert "is not one of" in reason and len(reason) < 1_000
     refused = [e for e in served.plant.events.since(0) if e.kind == "refused"]
     assert refused and len(refused[-1].message) < 1_000
+
+
+def test_a_refused_argument_is_marked_where_it_is(served: Served) -> None:
+    """A generic client sees which field is wrong: the argument at fault has its own status
+    (BadTypeMismatch, BadOutOfRange); too many arguments is BadTooManyArguments."""
+    async def work(client: Client, ns: int) -> list[tuple[str, list[str]]]:
+        out = []
+        for args in (["mark-1", ua.Variant("3000", ua.VariantType.String)],
+                     ["mark-2", ua.Variant(10**6, ua.VariantType.Int64)],
+                     ["mark-3", ua.Variant(3000, ua.VariantType.Int64), "extra"]):
+            request = ua.CallMethodRequest()
+            request.ObjectId = ua.NodeId.from_string(f"ns={ns};s=cnc_1")
+            request.MethodId = ua.NodeId.from_string(f"ns={ns};s=cnc_1.start_spindle")
+            request.InputArguments = [a if isinstance(a, ua.Variant) else ua.Variant(a)
+                                      for a in args]
+            [result] = await client.uaclient.call([request])  # the whole result, unchecked
+            out.append((result.StatusCode.name, [r.name for r in result.InputArgumentResults]))
+        return out
+
+    wrong_type, out_of_range, too_many = with_client(served, work)
+    assert wrong_type == ("BadInvalidArgument", ["Good", "BadTypeMismatch"])
+    assert out_of_range == ("BadInvalidArgument", ["Good", "BadOutOfRange"])
+    assert too_many[0] == "BadTooManyArguments"

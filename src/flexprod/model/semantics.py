@@ -87,16 +87,16 @@ def _finite(value: int | float) -> bool:
 
 def coerce_value(par: ParameterSpec, value: Any, plant: PlantDescription) -> Any:
     """A value in the parameter's type; :class:`ParameterError` naming what it allows."""
-    def bad(msg: str, allowed: Any = None) -> ParameterError:
+    def bad(msg: str, allowed: Any = None, problem: str = "type") -> ParameterError:
         return ParameterError(f"parameter {par.name!r}: {msg}", parameter=par.name,
-                              allowed=allowed)
+                              allowed=allowed, problem=problem)
 
     if par.type in ("int", "float"):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad(f"expected a number, got {short_repr(value)}",
                       {"minimum": par.minimum, "maximum": par.maximum})
         if not _finite(value):
-            raise bad(f"expected a finite number, got {short_repr(value)}")
+            raise bad(f"expected a finite number, got {short_repr(value)}", problem="range")
         if par.type == "int":
             if isinstance(value, float) and not value.is_integer():
                 raise bad(f"expected an integer, got {short_repr(value)}")
@@ -106,7 +106,7 @@ def coerce_value(par: ParameterSpec, value: Any, plant: PlantDescription) -> Any
         ):
             raise bad(f"{value} is out of range [{par.minimum}, {par.maximum}]"
                       + (f" {par.unit}" if par.unit else ""),
-                      {"minimum": par.minimum, "maximum": par.maximum})
+                      {"minimum": par.minimum, "maximum": par.maximum}, "range")
         return value
     if par.type == "bool":
         if not isinstance(value, bool):
@@ -115,11 +115,11 @@ def coerce_value(par: ParameterSpec, value: Any, plant: PlantDescription) -> Any
     if not isinstance(value, str):
         raise bad(f"expected a string, got {short_repr(value)}")
     if (par.type == "enum" or par.enum) and value not in (par.enum or []):
-        raise bad(f"{short_repr(value)} is not one of {par.enum}", par.enum)
+        raise bad(f"{short_repr(value)} is not one of {par.enum}", par.enum, "value")
     if par.type == "module":
         ids = [m.id for m in plant.modules]
         if value not in ids:
-            raise bad(f"{short_repr(value)} is not a module of this plant", ids)
+            raise bad(f"{short_repr(value)} is not a module of this plant", ids, "value")
     return value
 
 
@@ -133,7 +133,7 @@ def validate_params(func: FunctionalitySpec | SkillSpec | list[ParameterSpec],
         if key not in known:
             raise ParameterError(
                 f"unknown parameter {key!r} (parameters: {', '.join(known) or 'none'})",
-                parameter=key, allowed=list(known),
+                parameter=key, allowed=list(known), problem="unknown",
             )
     out: dict[str, Any] = {}
     for name, par in known.items():
@@ -143,7 +143,7 @@ def validate_params(func: FunctionalitySpec | SkillSpec | list[ParameterSpec],
                 continue
             if par.required:
                 raise ParameterError(f"missing parameter {name!r}", parameter=name,
-                                     allowed=par.enum)
+                                     allowed=par.enum, problem="missing")
             out[name] = None
             continue
         out[name] = coerce_value(par, params[name], plant)

@@ -81,10 +81,10 @@ def request_id_of(args: tuple[Any, ...]) -> str | None:
         return None
     if not isinstance(raw, str):
         raise ParameterError(f"{REQUEST_ID}: expected a String, got {type(raw).__name__}",
-                             parameter=REQUEST_ID)
+                             parameter=REQUEST_ID, problem="type")
     if len(raw) > MAX_REQUEST_ID:
         raise ParameterError(f"{REQUEST_ID}: at most {MAX_REQUEST_ID} characters",
-                             parameter=REQUEST_ID)
+                             parameter=REQUEST_ID, problem="range")
     return raw
 
 
@@ -94,7 +94,7 @@ def params_of(func: FunctionalitySpec, args: tuple[Any, ...]) -> dict[str, Any] 
     values = [plain(a) for a in args[1:]]
     if len(values) > len(func.parameters):
         raise ParameterError(f"{func.name} takes {len(func.parameters)} argument(s) after "
-                             f"{REQUEST_ID}, got {len(values)}")
+                             f"{REQUEST_ID}, got {len(values)}", problem="count")
     params = {p.name: v for p, v in zip(func.parameters, values, strict=False) if v is not None}
     return params or None
 

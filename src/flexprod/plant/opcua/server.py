@@ -31,7 +31,14 @@ from flexprod.plant.opcua.access import (
     identity_tokens,
     method_role,
 )
-from flexprod.plant.opcua.arguments import check_size, params_of, plain, request_id_of, variant
+from flexprod.plant.opcua.arguments import (
+    REQUEST_ID,
+    check_size,
+    params_of,
+    plain,
+    request_id_of,
+    variant,
+)
 from flexprod.plant.opcua.concurrency import answer_calls_concurrently
 from flexprod.plant.opcua.events import PlantEvents, events_body
 from flexprod.plant.opcua.nodes import (
@@ -41,7 +48,7 @@ from flexprod.plant.opcua.nodes import (
     add_module,
     add_plant,
 )
-from flexprod.plant.opcua.refusals import refusal
+from flexprod.plant.opcua.refusals import call_result, refusal
 from flexprod.plant.simulator import SimulatedPlant
 from flexprod.security.guard import DEFAULT_MAX_BODY, AccessConfig
 
@@ -174,7 +181,7 @@ class OpcUaPlantServer:
         return run
 
     async def _call(self, module: str, func: FunctionalitySpec, args: tuple[Any, ...]
-                    ) -> list[ua.Variant] | ua.StatusCode:
+                    ) -> list[ua.Variant] | ua.StatusCode | ua.CallMethodResult:
         """One functionality call: the caller's role, then the plant, as REST does it."""
         who = caller()
         if who is None or not who.role.includes(method_role(module, func.name)):
@@ -188,10 +195,11 @@ class OpcUaPlantServer:
             body = await self._run(module, self.plant.call(
                 module, func.name, params_of(func, args), idempotency_key=rid, by=str(who)))
         except FlexprodError as exc:
-            status, reason = refusal(exc, rid)
+            _, reason = refusal(exc, rid)
             await self._write(self._modules[module].last_error, reason, ua.VariantType.String)
             await self.refresh(module)
-            return status
+            names = [REQUEST_ID, *(p.name for p in func.parameters)]
+            return call_result(exc, names, len(args))
         # every module: a transport changes the robot's places and the module it serves, and
         # a client reading a status right after the answer must see both
         await self.refresh()
