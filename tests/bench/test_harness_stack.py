@@ -122,6 +122,7 @@ def test_openai_backend_against_a_fake_server(tmp_path: Path,
     assert "text-davinci-003" not in final_table
 
 
+@pytest.mark.slow  # the whole public suite through a real stack: ~30 s on 2 cores
 def test_public_suite_with_planner_is_perfect() -> None:
     """The acceptance run: the whole public suite with the planner backend (about 25 s).
 

@@ -242,6 +242,7 @@ def test_a_50_mb_stock_list_is_refused_by_its_size(raw: dict[str, Any],
     _check_and_demo_refuse(path, "MAX_FILE_BYTES")
 
 
+@pytest.mark.slow  # a timing over big files: ~11 s on 2 cores
 def test_a_big_stock_within_the_limits_loads_in_linear_time(raw: dict[str, Any],
                                                             tmp_path: Path) -> None:
     """6000 workpieces on 6000 places: each place was looked up in a list (7 s for 8000)."""
@@ -299,6 +300,7 @@ def _bulk(raw: dict[str, Any], kind: str, n: int) -> dict[str, Any]:
     return data
 
 
+@pytest.mark.slow  # a timing over big files: ~16 s each on 2 cores
 @pytest.mark.parametrize("kind", ["variables x functionalities", "shared skill ids"])
 def test_cross_reference_checks_are_linear(raw: dict[str, Any], kind: str) -> None:
     """Within the node budget, but quadratic before: seconds for 5000, minutes for more."""
