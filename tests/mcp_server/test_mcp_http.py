@@ -72,6 +72,10 @@ def test_plan_submit_approve_follow_to_done(stack: Stack) -> None:
             events = result_of(await session.call_tool("events", {"order_id": made["id"]}))
             kinds = [e["kind"] for e in events["events"]]
             assert kinds.index("approved") < kinds.index("done")
+            plant_log = result_of(await session.call_tool("events", {"last": 50}))
+            control = stack.urls.control_url  # type: ignore[union-attr]
+            for answer in (plan, made, done, events, plant_log):  # nothing the host could call
+                assert control not in repr(answer), answer
 
     with mcp_over_http(stack, audit=audit) as url:
         _run(go, url)
