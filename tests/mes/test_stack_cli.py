@@ -84,3 +84,16 @@ def test_call_timeout_fits_the_longest_duration_a_parameter_allows() -> None:
     # painting_1.dry takes up to 600 s (its duration_s parameter); at real time the MES must wait
     assert call_timeout_for(desc, "realtime") >= 600
     assert call_timeout_for(desc, "instant") == 30.0
+
+
+def test_plan_reads_the_live_state_of_an_opc_ua_plant() -> None:
+    """``plan --aas`` on a twin whose status services are OPC UA variables."""
+    with Stack(time_scale="instant", protocol="opcua") as stack:
+        assert stack.urls is not None
+        result = runner.invoke(app, ["plan", "produce a steel sheet with a hole", "--json",
+                                     "--aas", stack.urls.aas_url])
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.stdout)
+    assert out["outcome"] == "planned", out
+    assert [s["skill"] for s in out["steps"]] == ["S1", "T1", "I1", "T1", "M1", "T1", "I3",
+                                                  "T1", "S2"]

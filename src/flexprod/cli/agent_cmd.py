@@ -67,6 +67,8 @@ def _load(plant: Path | None, aas: str | None, control_url: str,
         from flexprod.twin.live import fetch_state
 
         twin = read_twin(str(registry or aas), registry=registry is not None)
+        if any(u.startswith("opc.tcp://") for u in twin.status_urls.values()):
+            return twin, _opcua_state(twin)
         with httpx.Client(timeout=10.0, auth=BearerAuth()) as client:
             return twin, fetch_state(twin, client)
     from flexprod.model import initial_state, load_description
@@ -74,6 +76,23 @@ def _load(plant: Path | None, aas: str | None, control_url: str,
 
     desc = load_description(plant)
     return twin_from_description(desc, control_url), initial_state(desc)
+
+
+def _opcua_state(twin: Any) -> Any:
+    """The live state of a plant whose status services are OPC UA variables, read through
+    the MES's plant client (the one that speaks both protocols, at the twin's URLs only)."""
+    import asyncio
+
+    from flexprod.mes.plant_client import PlantClient
+
+    async def read() -> Any:
+        client = PlantClient(twin, timeout_s=10.0)
+        try:
+            return await client.live_state()
+        finally:
+            await client.aclose()
+
+    return asyncio.run(read())
 
 
 @prompt_app.command("manager")
