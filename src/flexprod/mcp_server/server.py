@@ -169,6 +169,13 @@ def create_mcp_server(link: MesLink, *, approval: Approval = "manual",
         instructions="A modular production plant run by flexprod's MES. Start with overview; "
         "plan a task before you submit it; submitted orders run only after a person approves "
         "them (unless the server says otherwise); follow them with order_status.")
+    _register_tools(server, tools)
+    register_resources(server, tools)
+    return server
+
+
+def _register_tools(server: MCPServer, tools: PlantTools) -> None:
+    """The seven tools; what each answers is :class:`PlantTools`'s."""
 
     @server.tool(annotations=_READ)
     async def overview(ctx: Context) -> dict[str, Any]:
@@ -223,8 +230,5 @@ def create_mcp_server(link: MesLink, *, approval: Approval = "manual",
         """What happened: an order's events (planning, approval, steps, calls), or the
         plant's events in the paper's log form."""
         return await tools.events(ctx, order_id, since, last)
-
-    register_resources(server, tools)
-    return server
 
 
