@@ -1103,13 +1103,18 @@ class Mes:
                           "description": call.description})
         names = ", ".join(c["functionality"] for c in calls) or "nothing to do"
         plural = "" if len(calls) == 1 else "s"
+        self._store_calls(order_id, idx, step, round_, calls, plan.backend,
+                          f"Operator agent of {step.module} planned {step.skill} as "
+                          f"{len(calls)} call{plural}: {names}.")
+
+    def _store_calls(self, order_id: int, idx: int, step: SkillStep, round_: int,
+                     calls: list[dict[str, Any]], backend: str, message: str) -> None:
+        """A round's calls, the step running and the plan's event, in one commit."""
         with self.store.batch("store an operator plan"):
             self.store.add_calls(order_id, idx, round_, calls)
             self.store.set_step(order_id, idx, "running", rounds=round_)
-            self._emit(order_id, f"operator:{step.module}", "plan",
-                       f"Operator agent of {step.module} planned {step.skill} as "
-                       f"{len(calls)} call{plural}: {names}.",
-                       {"round": round_, "backend": plan.backend})
+            self._emit(order_id, f"operator:{step.module}", "plan", message,
+                       {"round": round_, "backend": backend})
 
     def _made_before(self, order_id: int, idx: int, step: SkillStep, round_: int,
                      state: PlantState) -> bool:
@@ -1128,13 +1133,9 @@ class Mes:
             {"module": step.module, "functionality": c.action, "url": c.url,
              "params": c.params, "description": c.description} for c in found]
         names = ", ".join(c.action for c in found) or "nothing to do"
-        with self.store.batch("store a release plan"):
-            self.store.add_calls(order_id, idx, round_, calls)
-            self.store.set_step(order_id, idx, "running", rounds=round_)
-            self._emit(order_id, f"operator:{step.module}", "plan",
-                       f"{step.skill} on {step.module} is already made (round "
-                       f"{round_ - 1}); only the release is left: {names}.",
-                       {"round": round_, "backend": "release"})
+        self._store_calls(order_id, idx, step, round_, calls, "release",
+                          f"{step.skill} on {step.module} is already made (round "
+                          f"{round_ - 1}); only the release is left: {names}.")
 
     async def _touched_state(self, order_id: int, idx: int, step: SkillStep, *,
                              replan: bool = False) -> PlantState:
