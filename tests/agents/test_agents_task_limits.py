@@ -192,3 +192,16 @@ def test_with_a_known_material_the_next_problem_is_named(twin: TwinPlant,
     assert gear.kind == "material" and "gear" in (gear.reason or "")
     purple = _refused(twin, state, "paint a steel tube purple")
     assert "tube" in (purple.reason or ""), purple.reason
+
+
+def test_a_long_run_of_joined_words_is_read_in_linear_time() -> None:
+    """The identifier pattern once restarted at every letter of "a-a-a-…": 2 s for a task of
+    the longest length the MES takes (16 KiB); now a few milliseconds. The bound is wide."""
+    import time
+
+    from flexprod.agents.wording import tokenize
+
+    started = time.perf_counter()
+    tokens = tokenize("a-" * 8000)
+    assert time.perf_counter() - started < 0.5
+    assert tokens[:2] == ["a", "a"]

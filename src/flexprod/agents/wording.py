@@ -44,15 +44,19 @@ __all__ = [
     "tokenize",
 ]
 
-_URL = re.compile(r"\b[a-z][a-z0-9+.-]*://\S+", re.IGNORECASE)
+#: a scheme is short: unbounded, "a-a-a-…" would be scanned to its end from every letter
+_URL = re.compile(r"\b[a-z][a-z0-9+.-]{0,31}://\S+", re.IGNORECASE)
 #: what a URL in a task looks like (removed before reading)
 URL_PATTERN = _URL
 #: an identifier: letters joined by "-" or "_" to a part with a digit ("cnc_1", "wp-steel-3",
 #: "robot_7b"); one token, never a number ("cnc_1" is not the number 1)
 IDENTIFIER = r"[a-z][a-z0-9]*(?:[-_][a-z0-9]+)*?[-_][a-z]*\d[a-z0-9]*(?:[-_][a-z0-9]+)*"
+#: an identifier begins a word: without this, a long run such as "a-a-a-…" is tried again
+#: from every letter in it (quadratic in the task's length)
+_WORD_START = r"(?<![a-z0-9_-])"
 #: a minus sign that begins a number ("-3"), not one between two words or numbers ("5-8")
 _SIGN = r"(?:(?<![a-z0-9.])-)?"
-_TOKEN = re.compile(IDENTIFIER + "|" + _SIGN + r"\d+/\d+|" + _SIGN + r"\d+(?:\.\d+)?"
+_TOKEN = re.compile(_WORD_START + IDENTIFIER + "|" + _SIGN + r"\d+/\d+|" + _SIGN + r"\d+(?:\.\d+)?"
                     r"|[a-z0-9]+|[.,;:!?()%]")
 PUNCT = frozenset(".,;:!?()")
 _TIMES_COUNT = re.compile(r"\bx(\d+)\b")
@@ -327,7 +331,7 @@ def unit_of(unit: str | None) -> tuple[str, float] | None:
 def is_numeral(token: str) -> bool:
     """Whether a token is written in digits (``"8"``, ``"-3"``, ``"1/4"``; not ``"cnc_1"``),
     as :func:`tokenize` makes them."""
-    return token.removeprefix("-")[:1].isdigit() and not re.fullmatch(IDENTIFIER, token)
+    return token.removeprefix("-")[:1].isdigit()  # an identifier begins with a letter
 
 
 def number_value(token: str) -> float | None:
