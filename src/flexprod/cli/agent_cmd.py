@@ -67,7 +67,9 @@ def _load(plant: Path | None, aas: str | None, control_url: str,
         from flexprod.twin.live import fetch_state
 
         twin = read_twin(str(registry or aas), registry=registry is not None)
-        if any(u.startswith("opc.tcp://") for u in twin.status_urls.values()):
+        from flexprod.mes.plant_client import is_opcua
+
+        if any(is_opcua(u) for u in twin.status_urls.values()):
             return twin, _opcua_state(twin)
         with httpx.Client(timeout=10.0, auth=BearerAuth()) as client:
             return twin, fetch_state(twin, client)

@@ -8,7 +8,6 @@ agent host shows why.
 
 from __future__ import annotations
 
-import base64
 from typing import Any
 
 import httpx
@@ -16,7 +15,7 @@ import httpx
 from flexprod.errors import FlexprodError
 from flexprod.security.client import BearerAuth
 
-__all__ = ["MesLink", "MesRefused", "aas_path_id"]
+__all__ = ["MesLink", "MesRefused"]
 
 
 class MesRefused(FlexprodError):
@@ -25,11 +24,6 @@ class MesRefused(FlexprodError):
     def __init__(self, message: str, status: int | None = None) -> None:
         super().__init__(message)
         self.status = status
-
-
-def aas_path_id(identifier: str) -> str:
-    """An AAS identifier as the AAS API puts it in a path (base64url without padding)."""
-    return base64.urlsafe_b64encode(identifier.encode()).decode().rstrip("=")
 
 
 def _refusal(resp: httpx.Response, what: str) -> MesRefused:

@@ -21,10 +21,11 @@ from mcp.shared.exceptions import MCPError
 from mcp.types import INTERNAL_ERROR, INVALID_PARAMS
 from pydantic import Field
 
-from flexprod.mcp_server.mes_link import MesLink, MesRefused, aas_path_id
+from flexprod.mcp_server.mes_link import MesLink, MesRefused
 from flexprod.mcp_server.redact import control_origins, without_plant_urls
 from flexprod.mcp_server.session import Caller, caller_of
 from flexprod.mcp_server.summaries import live_state
+from flexprod.twin.ids import b64url_encode
 
 if TYPE_CHECKING:
     from flexprod.mcp_server.server import PlantTools
@@ -46,7 +47,7 @@ async def aas_index(link: MesLink, token: str | None = None) -> list[dict[str, A
             semantic = ((item.get("semanticId") or {}).get("keys") or [{}])[0].get("value")
             out.append({"kind": kind, "id": ident, "idShort": item.get("idShort"),
                         "semanticId": semantic,
-                        "uri": f"flexprod://aas/{path[1:]}/{aas_path_id(ident)}"})
+                        "uri": f"flexprod://aas/{path[1:]}/{b64url_encode(ident)}"})
     return out
 
 

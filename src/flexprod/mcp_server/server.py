@@ -102,7 +102,12 @@ class PlantTools:
         body = body | {"approval": self.approval}
         made = await self.call(ctx, "submit", body, "POST", "/orders", json=body, audited=False)
         caller = await caller_of(ctx, self.link)
-        detail = await self._settled(int(made["id"]), caller.token)
+        try:
+            detail = await self._settled(int(made["id"]), caller.token)
+        except MesRefused as exc:  # the order exists: the trail and the host must know it
+            self.audit.record("submit", caller, body, "submitted", f"order {made['id']}: {exc}")
+            raise ToolError(f"order {made['id']} was submitted, but its state could not be "
+                            f"read: {exc}; follow it with order_status") from exc
         # the trail says what became of it: awaiting_approval, refused (and why), running …
         self.audit.record("submit", caller, body, str(detail.get("state")),
                           f"order {made['id']}" + (f": {detail['reason']}"
@@ -120,12 +125,13 @@ class PlantTools:
     async def _settled(self, order_id: int, token: str | None, timeout_s: float = 30.0
                        ) -> dict[str, Any]:
         """The order once it is planned (awaiting approval, running, waiting or ended)."""
-        deadline = time.monotonic() + timeout_s
+        deadline, pause = time.monotonic() + timeout_s, 0.05
         while True:
             detail = await self.link.mes("GET", f"/orders/{order_id}", token=token)
             if detail.get("state") in _SETTLED or time.monotonic() > deadline:
                 return dict(detail)
-            await asyncio.sleep(0.05)
+            await asyncio.sleep(pause)
+            pause = min(1.0, pause * 2)  # a model may plan for minutes: ask less and less
 
     async def order_status(self, ctx: Context, order_id: int, wait_s: float | None
                            ) -> dict[str, Any]:

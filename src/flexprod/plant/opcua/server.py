@@ -200,9 +200,11 @@ class OpcUaPlantServer:
             await self.refresh(module)
             names = [REQUEST_ID, *(p.name for p in func.parameters)]
             return call_result(exc, names, len(args))
-        # every module: a transport changes the robot's places and the module it serves, and
-        # a client reading a status right after the answer must see both
-        await self.refresh()
+        # the module and every module the call changed (a transport changes the robot's
+        # places and the module it serves): a status read right after the answer sees both
+        for changed in dict.fromkeys([module, *(body.get("touched") or {})]):
+            if changed in self._modules:
+                await self.refresh(changed)
         return [ua.Variant(json.dumps(body), ua.VariantType.String)]
 
     async def _run(self, module: str, call: Coroutine[Any, Any, dict[str, Any]]
