@@ -36,6 +36,7 @@ from __future__ import annotations
 from typing import Any
 
 __all__ = [
+    "PLANT_ERROR_STATUS",
     "AgentError",
     "BackendError",
     "DescriptionError",
@@ -215,3 +216,19 @@ class SuiteError(FlexprodError):
 class SecurityError(FlexprodError):
     """A security setting is unusable (a tokens file readable by others, an unknown role) or a
     twin would send a call outside the plant's control hosts; the message names what and where."""
+
+
+#: a plant's error class -> (HTTP status, error type); the first matching class (in order)
+#: wins. The REST control services answer with it, and the MES's OPC UA client gives an
+#: answered refusal the same status, so that the executor decides alike for both protocols.
+PLANT_ERROR_STATUS: list[tuple[type[FlexprodError], int, str]] = [
+    (UnknownModuleError, 404, "unknown_module"),
+    (UnknownFunctionalityError, 404, "unknown_functionality"),
+    (ParameterError, 422, "parameter"),
+    (PreconditionError, 409, "precondition"),
+    (FaultError, 503, "fault"),
+    (InvariantError, 500, "invariant"),
+    (DescriptionError, 422, "description"),
+    (PlantError, 400, "plant"),
+    (FlexprodError, 500, "internal"),
+]

@@ -32,7 +32,7 @@ from typing import Any
 
 from asyncua import Client, ua
 
-from flexprod.errors import ExecutionError
+from flexprod.errors import PLANT_ERROR_STATUS, ExecutionError
 from flexprod.mes.plant_client import CallOutcome
 from flexprod.twin.interfaces import opcua_node_of
 
@@ -47,11 +47,8 @@ for _name in ("asyncua.client.client", "asyncua.client.ua_client"):
         logging.getLogger(_name).setLevel(logging.ERROR)
 
 #: the plant's error type -> the HTTP status its REST service answers with
-HTTP_STATUS_OF_TYPE: dict[str, int] = {
-    "unknown_module": 404, "unknown_functionality": 404, "parameter": 422,
-    "precondition": 409, "fault": 503, "invariant": 500, "description": 422, "plant": 400,
-    "internal": 500, "unauthorized": 401, "forbidden": 403,
-}
+HTTP_STATUS_OF_TYPE: dict[str, int] = {kind: status for _, status, kind in PLANT_ERROR_STATUS}
+HTTP_STATUS_OF_TYPE |= {"unauthorized": 401, "forbidden": 403}  # the session's refusals
 _S = ua.StatusCodes
 #: a Bad status code without a readable reason -> (error type, retryable)
 _TYPE_OF_STATUS: dict[int, tuple[str, bool]] = {

@@ -30,14 +30,11 @@ from pydantic import BaseModel, ConfigDict
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from flexprod.errors import (
-    DescriptionError,
+    PLANT_ERROR_STATUS,
     FaultError,
     FlexprodError,
-    InvariantError,
     ParameterError,
     PlantError,
-    PreconditionError,
-    UnknownFunctionalityError,
     UnknownModuleError,
 )
 from flexprod.model.description import WorkpieceSpec
@@ -67,18 +64,8 @@ from flexprod.webdocs import create_app_with_offline_docs
 
 __all__ = ["ERROR_STATUS", "create_control_app", "error_body", "error_response"]
 
-#: error class -> (HTTP status, error type); the first matching class (in order) wins
-ERROR_STATUS: list[tuple[type[FlexprodError], int, str]] = [
-    (UnknownModuleError, 404, "unknown_module"),
-    (UnknownFunctionalityError, 404, "unknown_functionality"),
-    (ParameterError, 422, "parameter"),
-    (PreconditionError, 409, "precondition"),
-    (FaultError, 503, "fault"),
-    (InvariantError, 500, "invariant"),
-    (DescriptionError, 422, "description"),
-    (PlantError, 400, "plant"),
-    (FlexprodError, 500, "internal"),
-]
+#: error class -> (HTTP status, error type): the plant's one table (flexprod.errors)
+ERROR_STATUS = PLANT_ERROR_STATUS
 
 
 def error_body(exc: FlexprodError) -> tuple[int, dict[str, Any]]:
