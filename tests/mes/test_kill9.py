@@ -45,7 +45,9 @@ def _order(url: str, order_id: int) -> dict[str, Any]:
 
 def test_kill_9_mid_order_then_restart_completes_the_order(tmp_path: Path) -> None:
     db = tmp_path / "mes.db"
-    with Stack(time_scale="100", with_mes=False) as stack:
+    # 25×: the drilling (40 s) lasts 1.6 s, time enough to see it sent and kill the MES even on
+    # a busy machine (at 100× a poll once came back after the drilling had ended)
+    with Stack(time_scale="25", with_mes=False) as stack:
         assert stack.urls is not None
         port = free_port()
         url = f"http://127.0.0.1:{port}"
@@ -54,7 +56,7 @@ def test_kill_9_mid_order_then_restart_completes_the_order(tmp_path: Path) -> No
             _wait_up(url, proc)
             order_id = authed.post(url + "/orders", json={"task": TASK}).json()["id"]
             deadline = time.monotonic() + 30
-            while True:  # kill it while the drilling (0.4 s wall) is in flight
+            while True:  # kill it while the drilling is in flight
                 calls = _order(url, order_id)["calls"]
                 if any(c["functionality"] == "drill" and c["state"] == "sent" for c in calls):
                     break

@@ -44,10 +44,26 @@ from flexprod.model.yaml_limits import (
 
 runner = CliRunner()
 
-#: what "fast" means for a refusal (the attacks ran for minutes, or for ever)
+#: what "fast" means for a refusal (the attacks ran for minutes, or for ever), in seconds of
+#: the refusing thread's CPU, without the cyclic collector (see :func:`_fast`)
 FAST_S = 2.0
 #: what "bounded memory" means for a refusal (the attacks took gigabytes)
 BOUNDED_BYTES = 64 * 1024 * 1024
+
+
+@contextlib.contextmanager
+def _fast(limit_s: float = FAST_S) -> Iterator[None]:
+    """The block costs its thread less than ``limit_s`` of CPU. Not wall time, and not the
+    collector's: late in the suite the test process holds millions of objects, and one full
+    collection, or a busy CI machine, once made a 0.2 s refusal take 3.4 s."""
+    gc.disable()
+    t0 = time.thread_time()
+    try:
+        yield
+    finally:
+        spent = time.thread_time() - t0
+        gc.enable()
+    assert spent < limit_s, f"took {spent:.2f} s of CPU"
 
 
 def _out(res: Any) -> str:
@@ -96,11 +112,9 @@ def _refused_fast(path: Path, *expected: str) -> str:
     """load_description refuses ``path`` with a DescriptionError naming the file and every
     ``expected`` text, well under FAST_S and BOUNDED_BYTES; returns the message."""
     tracemalloc.start()
-    t0 = time.monotonic()
     try:
-        with pytest.raises(DescriptionError) as exc:
+        with _fast(), pytest.raises(DescriptionError) as exc:
             load_description(path)
-        elapsed = time.monotonic() - t0
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
@@ -108,7 +122,6 @@ def _refused_fast(path: Path, *expected: str) -> str:
     assert message.startswith(f"{path}: "), message
     for text in expected:
         assert text in message, message
-    assert elapsed < FAST_S, f"took {elapsed:.2f} s"
     assert peak < BOUNDED_BYTES, f"peak {peak / 2**20:.0f} MiB"
     assert len(message) < 400, "the message is one line, not the payload"
     return message
@@ -171,10 +184,8 @@ def test_deep_nesting_is_refused(raw: dict[str, Any], tmp_path: Path) -> None:
 ])
 def test_each_limit_on_both_parsers(parser: str, text: str, limit: str,
                                     line: int | None) -> None:
-    t0 = time.monotonic()
-    with pytest.raises(YamlLimitError) as exc:
+    with _fast(), pytest.raises(YamlLimitError) as exc:
         safe_load_limited(text)
-    assert time.monotonic() - t0 < FAST_S
     assert exc.value.limit == limit, str(exc.value)
     if line is not None:
         assert exc.value.line == line, str(exc.value)
@@ -210,10 +221,8 @@ def test_100000_nested_not_in_a_condition_is_refused(raw: dict[str, Any],
 def test_deep_expressions_are_expression_errors(source: str) -> None:
     from flexprod.errors import ExpressionError
 
-    t0 = time.monotonic()
-    with pytest.raises(ExpressionError, match="MAX_EXPRESSION_(DEPTH|CHARS)") as exc:
+    with _fast(), pytest.raises(ExpressionError, match="MAX_EXPRESSION_(DEPTH|CHARS)") as exc:
         parse_condition(source)
-    assert time.monotonic() - t0 < FAST_S
     assert len(str(exc.value)) < 300
 
 
@@ -325,10 +334,8 @@ def test_cross_reference_checks_are_linear(raw: dict[str, Any], kind: str) -> No
 def test_a_big_flat_list_under_the_size_limit_is_refused_by_its_values() -> None:
     text = "[" + ",".join(["1"] * (MAX_NODES + 10)) + "]"
     assert len(text.encode()) < MAX_FILE_BYTES
-    t0 = time.monotonic()
-    with pytest.raises(YamlLimitError, match="MAX_NODES"):
+    with _fast(), pytest.raises(YamlLimitError, match="MAX_NODES"):
         safe_load_limited(text)
-    assert time.monotonic() - t0 < FAST_S
 
 
 def test_a_list_as_initial_of_a_str_variable_is_refused(raw: dict[str, Any],
@@ -398,9 +405,8 @@ def test_the_generated_50_module_plant_still_loads(tmp_path: Path) -> None:
     path = tmp_path / "big.yaml"
     path.write_text(yaml.safe_dump(plant.model_dump(mode="json"), sort_keys=False),
                     encoding="utf-8")
-    t0 = time.monotonic()
-    loaded = load_description(path)
-    assert time.monotonic() - t0 < FAST_S * 2
+    with _fast(FAST_S * 2):
+        loaded = load_description(path)
     assert len(loaded.modules) == 50 and loaded == plant
     res = runner.invoke(app, ["plant", "check", str(path)])
     assert res.exit_code == 0 and "50 modules" in _out(res)
