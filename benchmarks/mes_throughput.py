@@ -9,8 +9,8 @@ Measures, in one run:
 1. **per-order wall time**, one order after another on one stock, on the reference plant
    and on a generated 50-module plant (the loop must not grow with the plant);
 2. the **raw loopback HTTP time** of the functionality calls those orders made, replayed
-   straight to the plant on a fresh stock with the same HTTP client: the floor the MES's
-   per-order time is compared with;
+   straight to the plant on a fresh stock with the same HTTP client, each with an idempotency
+   key as the MES must send it: the floor the MES's per-order time is compared with;
 3. **orders per minute at 1, 5 and 10 concurrent orders** (the stock is reset between
    batches: the reference stock holds 12 raw workpieces).
 
@@ -33,6 +33,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -146,8 +147,10 @@ async def _sequential(stack: Services, n: int, rounds: int) -> tuple[list[float]
                 done += [c for c in detail["calls"] if c["state"] == "done"]
             await plant.post("/admin/reset", json={})
             t0 = time.perf_counter()
-            for c in done:  # the same calls straight to the plant: the floor
-                r = await plant.post(c["url"], json=c["params"])
+            for c in done:  # the same calls straight to the plant, as they must be made
+                # (with an idempotency key, which the plant stores with its answer): the floor
+                r = await plant.post(c["url"], json=c["params"],
+                                     headers={"Idempotency-Key": f"raw-{uuid.uuid4()}"})
                 r.raise_for_status()
             raws.append((time.perf_counter() - t0) / n)
             calls += len(done)
