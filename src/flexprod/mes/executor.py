@@ -940,7 +940,7 @@ class Mes:
         Done at every step's planning too, so that a product that has left the production
         area (where no status service shows it) is still known by its last seen features.
         """
-        wp = self.store.order(order_id)["workpiece"]
+        wp = self.store.workpiece(order_id)
         ref = state.location(wp) if wp is not None else None
         if wp is None or ref is None or wp not in state.workpieces:
             return
@@ -951,7 +951,7 @@ class Mes:
     async def _snapshot(self, order_id: int, seen: PlantState | None = None) -> str | None:
         """Read the order's workpiece from the live plant (or what was just ``seen`` of it);
         store it; return its place."""
-        wp = self.store.order(order_id)["workpiece"]
+        wp = self.store.workpiece(order_id)
         if wp is None:
             return None
         try:
@@ -1252,7 +1252,7 @@ class Mes:
     def _record_call_effects(self, order_id: int, call: dict[str, Any], body: Any) -> None:
         if not isinstance(body, dict):
             return
-        wp = self.store.order(order_id)["workpiece"]
+        wp = self.store.workpiece(order_id)
         for ev in body.get("events", []) or []:
             module = ev.get("module") or "plant"
             self._emit(order_id, module, "plant",

@@ -20,7 +20,7 @@ import time
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 from flexprod.errors import MesError, OrderNotFoundError
 from flexprod.security.files import create_private
@@ -411,6 +411,15 @@ class OrderStore:
         if found is None:
             raise OrderNotFoundError(f"no order {order_id}")
         return found
+
+    def workpiece(self, order_id: int) -> str | None:
+        """The order's workpiece alone: it is read at each call's answer, and the whole row
+        would decode the order's plan each time."""
+        found = next(iter(self._query("SELECT workpiece FROM orders WHERE id = ?",
+                                      (order_id,))), None)
+        if found is None:
+            raise OrderNotFoundError(f"no order {order_id}")
+        return cast("str | None", found[0])
 
     def orders(self, states: tuple[str, ...] | None = None, *,
                jobs: bool = True) -> list[dict[str, Any]]:
