@@ -33,18 +33,15 @@ from flexprod.model.description import (
 )
 from flexprod.twin import ids
 from flexprod.twin import semantic_ids as sem
+from flexprod.twin.addresses import ServiceAddresses
 from flexprod.twin.interfaces import (
-    PLANT_OBJECT,
     OpcUaAddress,
     aid_submodel,
     http_interface,
-    method_node,
     opcua_interface,
     plant_interface,
-    variable_node,
 )
 from flexprod.twin.values import encode_value, named, prop, string_list
-from flexprod.twin.view import functionality_url
 
 __all__ = [
     "DEFAULT_CONTROL_URL",
@@ -52,9 +49,6 @@ __all__ = [
     "PARAMETER_TYPES",
     "TwinEnvironment",
     "build_twin",
-    "events_url",
-    "faults_url",
-    "status_url",
 ]
 
 DEFAULT_CONTROL_URL = "http://127.0.0.1:5010"
@@ -65,21 +59,6 @@ PARAMETER_TYPES: dict[str, type] = {
     "int": _XS.Long, "float": _XS.Double, "bool": _XS.Boolean, "str": _XS.String,
     "enum": _XS.String, "module": _XS.String, "workpiece": _XS.String,
 }
-
-
-def status_url(control_url: str, module_id: str) -> str:
-    """The live status service of a module."""
-    return f"{control_url.rstrip('/')}/{module_id}/status"
-
-
-def faults_url(control_url: str) -> str:
-    """The plant's disturbance service (GET the armed faults; POST one, DELETE all: admin)."""
-    return control_url.rstrip("/") + "/faults"
-
-
-def events_url(control_url: str) -> str:
-    """The plant-wide event log of the control services."""
-    return f"{control_url.rstrip('/')}/events"
 
 
 @dataclass
@@ -109,36 +88,11 @@ class TwinEnvironment:
         return store
 
 
-@dataclass(frozen=True)
-class _Addresses:
-    """Where the twin says the plant is reached: the REST control services, and the OPC UA
-    server when the modules speak OPC UA (then every functionality, status and events address
-    is an ``opc.tcp://`` one; only the simulator's disturbance service stays REST)."""
-
-    control_url: str
-    opcua: OpcUaAddress | None = None
-
-    def functionality(self, module_id: str, name: str) -> str:
-        if self.opcua is not None:
-            return self.opcua.url(method_node(module_id, name))
-        return functionality_url(self.control_url, module_id, name)
-
-    def status(self, module_id: str) -> str:
-        if self.opcua is not None:
-            return self.opcua.url(variable_node(module_id, "status"))
-        return status_url(self.control_url, module_id)
-
-    def events(self) -> str:
-        if self.opcua is not None:
-            return self.opcua.url(method_node(PLANT_OBJECT, "events_since"))
-        return events_url(self.control_url)
-
-
 def build_twin(description: PlantDescription, control_url: str = DEFAULT_CONTROL_URL, *,
                opcua: OpcUaAddress | None = None) -> TwinEnvironment:
     """The twin of ``description`` whose services live under ``control_url`` (and, with
     ``opcua``, whose modules are reached on that OPC UA server instead)."""
-    where = _Addresses(control_url, opcua)
+    where = ServiceAddresses(control_url, opcua)
     env = TwinEnvironment(concept_descriptions=sem.concept_descriptions())
     plant = description.id
     env.plant_shell_id = ids.plant_shell_id(plant)
@@ -196,7 +150,7 @@ def _uri(id_short: str, url: str, semantic: str) -> model.Property:
 # --- plant ---------------------------------------------------------------------------------
 
 
-def _plant_submodels(d: PlantDescription, where: _Addresses) -> list[model.Submodel]:
+def _plant_submodels(d: PlantDescription, where: ServiceAddresses) -> list[model.Submodel]:
     p = d.id
     taken: set[str] = set()
     modules = []
@@ -246,7 +200,7 @@ def _plant_submodels(d: PlantDescription, where: _Addresses) -> list[model.Submo
         _submodel(ids.plant_submodel_id(p, "OperationalData"), "OperationalData",
                   sem.own("OperationalData"),
                   [_uri("EventsService", where.events(), "EventsService"),
-                   _uri("FaultsService", faults_url(where.control_url), "FaultsService")]),
+                   _uri("FaultsService", where.faults(), "FaultsService")]),
         aid_submodel(ids.plant_submodel_id(p, "AssetInterfacesDescription"), [
             plant_interface(where.control_url, where.opcua, f"{d.name}: event log")]),
     ]
@@ -255,7 +209,7 @@ def _plant_submodels(d: PlantDescription, where: _Addresses) -> list[model.Submo
 # --- modules -------------------------------------------------------------------------------
 
 
-def _interfaces(sm_id: str, m: ModuleSpec, where: _Addresses) -> model.Submodel:
+def _interfaces(sm_id: str, m: ModuleSpec, where: ServiceAddresses) -> model.Submodel:
     """The module's Asset Interfaces Description: its REST or its OPC UA interface."""
     funcs = [(f.name, f.description) for c in m.components for f in c.functionalities]
     title = f"{m.name} ({m.id})"
@@ -264,7 +218,7 @@ def _interfaces(sm_id: str, m: ModuleSpec, where: _Addresses) -> model.Submodel:
     return aid_submodel(sm_id, [interface])
 
 
-def _add_module(env: TwinEnvironment, p: str, m: ModuleSpec, where: _Addresses) -> None:
+def _add_module(env: TwinEnvironment, p: str, m: ModuleSpec, where: ServiceAddresses) -> None:
     shell = model.AssetAdministrationShell(
         model.AssetInformation(model.AssetKind.INSTANCE, global_asset_id=ids.asset_id(p, m.id),
                                asset_type=sem.own("Module")),

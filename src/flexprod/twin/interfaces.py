@@ -25,13 +25,18 @@ from urllib.parse import parse_qs, quote, unquote, urlsplit
 from basyx.aas import model
 
 from flexprod.errors import TwinConnectionError
+from flexprod.model.addresses import (
+    PLANT_OBJECT,
+    functionality_path,
+    method_node,
+    variable_node,
+)
 from flexprod.twin.ids import id_short_for
 from flexprod.twin.values import child, children, prop, read_str
 
 __all__ = [
     "AID_SUBMODEL",
     "OPCUA_SCHEME",
-    "PLANT_OBJECT",
     "PROTOCOLS",
     "Affordance",
     "InterfaceKind",
@@ -40,13 +45,11 @@ __all__ = [
     "OpcUaAddress",
     "aid_submodel",
     "http_interface",
-    "method_node",
     "opcua_interface",
     "opcua_node_of",
     "opcua_url",
     "plant_interface",
     "read_interfaces",
-    "variable_node",
 ]
 
 OPCUA_SCHEME = "opc.tcp"
@@ -307,27 +310,12 @@ def read_interfaces(sm: model.Submodel) -> dict[InterfaceKind, ModuleInterface]:
 
 # --- flexprod's own interfaces -----------------------------------------------------------
 
-#: the plant-level OPC UA object (docs/opcua.md): ``events_since`` and ``last_seq``
-PLANT_OBJECT = "plant"
-
-
-def method_node(owner: str, name: str) -> str:
-    """The string node id of a method: ``{module}.{functionality}``, ``plant.events_since``."""
-    return f"{owner}.{name}"
-
-
-def variable_node(owner: str, *path: str) -> str:
-    """The string node id of a variable: ``{module}/status``, ``plant/last_seq`` (a ``/``
-    is in no functionality name, so a variable never clashes with a method)."""
-    return "/".join((owner, *path))
-
-
 def http_interface(control_url: str, module_id: str, functionalities: list[tuple[str, str]],
                    title: str) -> InterfaceSpec:
     """The REST control services of one module as an AID interface."""
     return InterfaceSpec(
         "http", title, control_url.rstrip("/") + "/",
-        actions=[Affordance(name, f"{module_id}/functionalities/{name}", text, method="POST")
+        actions=[Affordance(name, functionality_path(module_id, name), text, method="POST")
                  for name, text in functionalities],
         properties=[Affordance("status", f"{module_id}/status", "The live status (JSON).",
                                method="GET", type="object")])

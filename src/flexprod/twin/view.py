@@ -14,20 +14,10 @@ from typing import Any, cast
 from flexprod.model.description import PlantDescription
 from flexprod.model.state import PlantState, WorkpieceState
 from flexprod.security.hosts import ControlHosts
-from flexprod.twin.interfaces import (
-    PLANT_OBJECT,
-    ModuleInterface,
-    OpcUaAddress,
-    method_node,
-    variable_node,
-)
+from flexprod.twin.addresses import ServiceAddresses
+from flexprod.twin.interfaces import ModuleInterface, OpcUaAddress
 
-__all__ = ["TwinPlant", "functionality_url", "state_from_statuses", "twin_from_description"]
-
-
-def functionality_url(control_url: str, module_id: str, name: str) -> str:
-    """The control-service URL of a functionality (the paper's URL scheme)."""
-    return f"{control_url.rstrip('/')}/{module_id}/functionalities/{name}"
+__all__ = ["TwinPlant", "state_from_statuses", "twin_from_description"]
 
 
 @dataclass(frozen=True)
@@ -86,23 +76,15 @@ def twin_from_description(description: PlantDescription, control_url: str, *,
                           opcua: OpcUaAddress | None = None) -> TwinPlant:
     """The twin view of a description without an AAS server (what the AAS round trip yields,
     the interfaces aside); with ``opcua``, the modules are reached over OPC UA."""
-    base = control_url.rstrip("/")
-    if opcua is None:
-        urls = {(m.id, f.name): functionality_url(base, m.id, f.name)
-                for m in description.modules for f in m.functionalities}
-        status = {m.id: f"{base}/{m.id}/status" for m in description.modules}
-        events = f"{base}/events"
-    else:
-        urls = {(m.id, f.name): opcua.url(method_node(m.id, f.name))
-                for m in description.modules for f in m.functionalities}
-        status = {m.id: opcua.url(variable_node(m.id, "status")) for m in description.modules}
-        events = opcua.url(method_node(PLANT_OBJECT, "events_since"))
+    where = ServiceAddresses(control_url, opcua)
+    urls = {(m.id, f.name): where.functionality(m.id, f.name)
+            for m in description.modules for f in m.functionalities}
     return TwinPlant(
         description=description.model_copy(update={"stock": []}),
         functionality_urls=urls,
-        status_urls=status,
-        events_url=events,
-        faults_url=f"{base}/faults",
+        status_urls={m.id: where.status(m.id) for m in description.modules},
+        events_url=where.events(),
+        faults_url=where.faults(),
     )
 
 

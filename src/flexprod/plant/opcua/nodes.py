@@ -1,9 +1,7 @@
 """The plant's address space: node ids, and the nodes of one module or of the plant.
 
-Node ids are string ids in the plant's namespace (docs/opcua.md): a module object is
-``{module}``, its methods ``{module}.{functionality}``, its variables path-like
-``{module}/busy``, ``{module}/vars/{name}``, ``{module}/places/{place}`` (a ``/`` is in no
-functionality name, so a variable never clashes with a method).
+Node ids are string ids in the plant's namespace, named as
+:mod:`flexprod.model.addresses` says (the twin describes them with the same names).
 """
 
 from __future__ import annotations
@@ -14,29 +12,17 @@ from typing import Any
 
 from asyncua import Node, ua
 
+from flexprod.model.addresses import PLANT_OBJECT, method_node, variable_node
 from flexprod.model.description import FunctionalitySpec, ModuleSpec
 from flexprod.plant.opcua.arguments import TYPES, argument, input_arguments, output_argument
 
-__all__ = ["PLANT_OBJECT", "ModuleNodes", "PlantNodes", "add_module", "add_plant",
-           "method_id", "node_id", "variable_id"]
+__all__ = ["ModuleNodes", "PlantNodes", "add_module", "add_plant", "node_id"]
 
-#: the node id (and browse name) of the plant-level object
-PLANT_OBJECT = "plant"
 _STRING = ua.VariantType.String
 
 
 def node_id(ns: int, text: str) -> ua.NodeId:
     return ua.NodeId(ua.String(text), ua.Int16(ns))
-
-
-def method_id(owner: str, name: str) -> str:
-    """``{module}.{functionality}`` (or ``plant.events_since``)."""
-    return f"{owner}.{name}"
-
-
-def variable_id(owner: str, *path: str) -> str:
-    """``{module}/busy``, ``{module}/vars/{name}``, ``plant/last_seq``."""
-    return "/".join((owner, *path))
 
 
 @dataclass
@@ -86,33 +72,33 @@ async def add_module(objects: Node, ns: int, mod: ModuleSpec,
     for comp in mod.components:
         for func in comp.functionalities:
             method = await obj.add_method(
-                node_id(ns, method_id(mod.id, func.name)), ua.QualifiedName(func.name, ns),
+                node_id(ns, method_node(mod.id, func.name)), ua.QualifiedName(func.name, ns),
                 handler(func), input_arguments(func),
                 [output_argument("the JSON body the REST call answers")])
             await _describe(method, f"{func.description.strip()} (component {comp.id})")
     nodes = ModuleNodes(
         mod.id, obj,
-        busy=await _variable(obj, ns, variable_id(mod.id, "busy"), "busy",
+        busy=await _variable(obj, ns, variable_node(mod.id, "busy"), "busy",
                              ua.Variant(False, ua.VariantType.Boolean),
                              "whether the module is carrying out a call now"),
-        status=await _variable(obj, ns, variable_id(mod.id, "status"), "status",
+        status=await _variable(obj, ns, variable_node(mod.id, "status"), "status",
                                ua.Variant("{}", _STRING),
                                "the JSON body of REST GET /{module}/status"),
-        last_error=await _variable(obj, ns, variable_id(mod.id, "last_error"), "last_error",
+        last_error=await _variable(obj, ns, variable_node(mod.id, "last_error"), "last_error",
                                    ua.Variant("", _STRING),
                                    "the JSON reason of the module's last refused call"))
-    folder = await obj.add_folder(node_id(ns, variable_id(mod.id, "vars")),
+    folder = await obj.add_folder(node_id(ns, variable_node(mod.id, "vars")),
                                   ua.QualifiedName("vars", ns))
     for var in mod.state:
         kind = TYPES.get(var.type, _STRING)
-        nid = await _variable(folder, ns, variable_id(mod.id, "vars", var.name), var.name,
+        nid = await _variable(folder, ns, variable_node(mod.id, "vars", var.name), var.name,
                               _initial(kind), var.description or var.name)
         nodes.vars[var.name] = (nid, kind)
-    folder = await obj.add_folder(node_id(ns, variable_id(mod.id, "places")),
+    folder = await obj.add_folder(node_id(ns, variable_node(mod.id, "places")),
                                   ua.QualifiedName("places", ns))
     for place in mod.places:
         nodes.places[place.name] = await _variable(
-            folder, ns, variable_id(mod.id, "places", place.name), place.name,
+            folder, ns, variable_node(mod.id, "places", place.name), place.name,
             ua.Variant("", _STRING), place.description or "the workpiece here (empty: free)")
     return nodes
 
@@ -128,7 +114,7 @@ async def add_plant(objects: Node, ns: int, events_since: MethodHandler) -> Plan
     obj = await objects.add_object(node_id(ns, PLANT_OBJECT), ua.QualifiedName(PLANT_OBJECT, ns))
     await _describe(obj, "the plant as a whole: its event log")
     method = await obj.add_method(
-        node_id(ns, method_id(PLANT_OBJECT, "events_since")),
+        node_id(ns, method_node(PLANT_OBJECT, "events_since")),
         ua.QualifiedName("events_since", ns), events_since,
         [argument("since", ua.VariantType.Int64, "events after this seq (0: all kept)"),
          argument("last", ua.VariantType.Int64, "only the last N of them (0: all; at most "
@@ -137,7 +123,7 @@ async def add_plant(objects: Node, ns: int, events_since: MethodHandler) -> Plan
          argument("format", _STRING, '"json" (default when empty) or "text"')],
         [output_argument("the body of REST GET /events: a JSON list, or text lines")])
     await _describe(method, "the plant's events, as REST GET /events answers them")
-    last_seq = await _variable(obj, ns, variable_id(PLANT_OBJECT, "last_seq"), "last_seq",
+    last_seq = await _variable(obj, ns, variable_node(PLANT_OBJECT, "last_seq"), "last_seq",
                                ua.Variant(0, ua.VariantType.Int64),
                                "the seq of the last event")
     return PlantNodes(obj, last_seq)

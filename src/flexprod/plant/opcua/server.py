@@ -22,6 +22,7 @@ from asyncua import Server, ua
 from fastapi import FastAPI
 
 from flexprod.errors import FlexprodError, ParameterError, PlantError
+from flexprod.model.addresses import PLANT_OBJECT
 from flexprod.model.description import FunctionalitySpec
 from flexprod.plant.events import Event
 from flexprod.plant.opcua.access import (
@@ -41,13 +42,7 @@ from flexprod.plant.opcua.arguments import (
 )
 from flexprod.plant.opcua.concurrency import answer_calls_concurrently
 from flexprod.plant.opcua.events import PlantEvents, events_body
-from flexprod.plant.opcua.nodes import (
-    PLANT_OBJECT,
-    ModuleNodes,
-    PlantNodes,
-    add_module,
-    add_plant,
-)
+from flexprod.plant.opcua.nodes import ModuleNodes, PlantNodes, add_module, add_plant
 from flexprod.plant.opcua.refusals import call_result, refusal
 from flexprod.plant.simulator import SimulatedPlant
 from flexprod.security.guard import DEFAULT_MAX_BODY, AccessConfig
