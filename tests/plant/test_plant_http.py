@@ -166,6 +166,10 @@ def test_events_since_text_history_and_stream(client: TestClient) -> None:
     assert load["data"]["moved_to"] == "robotino_7/tray"
     assert load["component"] == "functionality_handler_001"
     assert client.get("/events", params={"since": 2}).json() == [load]
+    robot = client.get("/events", params={"module": "robotino_7"}).json()
+    assert [e["functionality"] for e in robot] == ["move_dock", "load"]
+    assert client.get("/events", params={"module": "robotino_7", "last": 1}).json() == [load]
+    assert client.get("/events", params={"since": 1, "last": 5}).json() == events[1:]
     text = client.get("/events", params={"format": "text"}).text.splitlines()
     assert text[1].startswith("[robotino_7] [00:00:")
     assert text[1].endswith("Transport robot Robotino_7 has docked with storage_1.")

@@ -54,6 +54,7 @@ __all__ = [
     "bounded_params",
     "json_safe",
     "call_message",
+    "events_text",
     "fault_message",
     "module_title",
     "refused_message",
@@ -250,6 +251,11 @@ def fault_message(mod: ModuleSpec, func: FunctionalitySpec, params: dict[str, An
             f"{_reason(mod, func, reason)}")
 
 
+def events_text(events: list[Event]) -> str:
+    """Events in the paper's text form, one line each."""
+    return "".join(e.text() + "\n" for e in events)
+
+
 class EventLog:
     """The last ``max_events`` events with a per-workpiece index and async waiting for news.
 
@@ -330,6 +336,16 @@ class EventLog:
                 hist.popleft()
             if not hist:
                 self._history.pop(wp, None)
+
+    def query(self, since: int = 0, module: str | None = None,
+              last: int | None = None) -> list[Event]:
+        """What a reader of the log asks for (REST ``GET /events``, OPC UA
+        ``plant.events_since``): the events after ``since``, of ``module`` only when given,
+        the last ``last`` of those when given."""
+        found = self.since(since)
+        if module:
+            found = [e for e in found if e.module == module]
+        return found[-last:] if last else found
 
     def since(self, seq: int = 0) -> list[Event]:
         """Events with a sequence number greater than ``seq``, of those kept: a ``seq``

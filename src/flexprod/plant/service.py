@@ -40,6 +40,7 @@ from flexprod.errors import (
 from flexprod.model.description import WorkpieceSpec
 from flexprod.model.semantics import resolve
 from flexprod.plant.distributed import HandoverRequest
+from flexprod.plant.events import events_text
 from flexprod.plant.faults import FaultSpec
 from flexprod.plant.schemas import (
     BODY_ERRORS,
@@ -212,13 +213,9 @@ def create_control_app(plant: SimulatedPlant, modules: list[str] | None = None, 
         last: Annotated[int | None, Query(ge=1, le=1000,
                                           description="only the last N of them")] = None,
     ) -> Any:
-        found = plant.events.since(since)
-        if module is not None:
-            found = [e for e in found if e.module == module]
-        if last is not None:
-            found = found[-last:]
+        found = plant.events.query(since, module, last)
         if format == "text":
-            return PlainTextResponse("".join(e.text() + "\n" for e in found))
+            return PlainTextResponse(events_text(found))
         return [e.to_dict() for e in found]
 
     @app.get("/events/stream", response_class=StreamingResponse, responses={

@@ -13,7 +13,7 @@ from typing import Any
 from asyncua import Node, Server, ua
 from asyncua.server.event_generator import EventGenerator
 
-from flexprod.plant.events import Event
+from flexprod.plant.events import Event, events_text
 
 __all__ = ["EVENT_TYPE", "SEVERITY", "PlantEvents", "events_body"]
 
@@ -30,7 +30,7 @@ _SERVER = ua.NodeId(ua.Int32(ua.ObjectIds.Server))
 def events_body(found: list[Event], fmt: str) -> str:
     """The body of REST ``GET /events`` for these events: a JSON list or text lines."""
     if fmt == "text":
-        return "".join(e.text() + "\n" for e in found)
+        return events_text(found)
     return json.dumps([e.to_dict() for e in found])
 
 

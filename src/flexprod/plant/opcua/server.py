@@ -221,11 +221,7 @@ class OpcUaPlantServer:
             since, last, module, fmt = _event_query(args)
         except ParameterError as exc:
             return refusal(exc, None)[0]
-        found = self.plant.events.since(since)
-        if module:
-            found = [e for e in found if e.module == module]
-        if last:
-            found = found[-last:]
+        found = self.plant.events.query(since, module or None, last or None)
         return [ua.Variant(events_body(found, fmt), ua.VariantType.String)]
 
     # --- keeping variables and events up to date ---------------------------------------
