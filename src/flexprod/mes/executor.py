@@ -119,6 +119,20 @@ def planning_view(state: PlantState, claimed: set[str], requested: str | None) -
 STUCK: tuple[str, ...] = ("held", "failed")
 
 
+class _NotAvailable(PlanRefused):
+    """The workpiece an order asks for is another order's, or not in the plant."""
+
+
+@dataclass(frozen=True)
+class _Planned:
+    """What the manager planned for an order, and the plant it planned on."""
+
+    plans: list[ProcessPlan]
+    live: PlantState
+    claimed: set[str]  # other orders' workpieces
+    held: set[str]  # of those, the held and failed orders' (they stay where they are)
+
+
 class _Held(Exception):
     """A step could not be carried out: the recovery decides what happens next."""
 
@@ -276,28 +290,37 @@ class Mes:
         the live plant, without storing or claiming anything: the plan someone (a person, an
         MCP host) looks at before submitting. A refusal is a plan with outcome ``refused``."""
         task, data = self._order_input(task, order)
-        live = await self.mirror.state()
-        claimed = self.store.claimed_workpieces()
-        if workpiece is not None and (workpiece in claimed or workpiece not in live.workpieces):
-            why = "another order works on it" if workpiece in claimed else "it is not in the plant"
-            return [ProcessPlan(outcome="refused", task=task, kind="stock",
-                                reason=f"workpiece {workpiece} is not available ({why})")]
-        held = self.store.claimed_workpieces(states=STUCK)
-        view = planning_view(live, claimed - held, workpiece)
-        down = modules_down(await self.mirror.bodies(sync=False), StepFailure(""))
         row = {"task": task, "order": data, "kind": "order"}
         try:
-            plans = await self._agent(self._plan_order, row, view, held, down,
-                                      long=len(task) > _LONG_TASK_CHARS)
+            planned = await self._manager_plans(row, workpiece)
         except PlanRefused as exc:
             return [ProcessPlan(outcome="refused", task=task, reason=exc.reason,
-                                violations=exc.violations)]
+                                violations=exc.violations,
+                                kind="stock" if isinstance(exc, _NotAvailable) else None)]
         except AgentError as exc:
             raise MesError(f"the manager agent failed: {exc}") from exc
-        first = plans[0]
-        if first.outcome == "refused" and first.kind == "stock" and claimed:
+        first = planned.plans[0]
+        if first.outcome == "refused" and first.kind == "stock" and planned.claimed:
             first = first.model_copy(update={"reason": f"{first.reason}; {self._holders()}"})
-        return [first, *plans[1:]]
+        return [first, *planned.plans[1:]]
+
+    async def _manager_plans(self, order: dict[str, Any], requested: str | None,
+                             order_id: int | None = None) -> _Planned:
+        """The manager's plans for ``order`` (``order_id``: if stored) on the live plant as
+        other orders leave it: their pieces are no stock, and a held or failed order's stay
+        where they are, blocking their modules (running orders' pieces will move on).
+        :class:`PlanRefused` as the manager refuses, or if ``requested`` is not free."""
+        live = await self.mirror.state()
+        claimed = self.store.claimed_workpieces(exclude_order=order_id)
+        if requested is not None and (requested in claimed or requested not in live.workpieces):
+            why = "another order works on it" if requested in claimed else "it is not in the plant"
+            raise _NotAvailable(f"workpiece {requested} is not available ({why})")
+        held = self.store.claimed_workpieces(exclude_order=order_id, states=STUCK)
+        view = planning_view(live, claimed - held, requested)
+        down = modules_down(await self.mirror.bodies(sync=False), StepFailure(""))
+        plans = await self._agent(self._plan_order, order, view, held, down,
+                                  long=len(order["task"]) > _LONG_TASK_CHARS)
+        return _Planned(plans, live, claimed, held)
 
     def _holders(self) -> str:
         """Which orders hold which workpieces (a stock refusal may be only for now)."""
@@ -635,27 +658,15 @@ class Mes:
         """One round of :meth:`_plan`; None when another order claimed workpieces while the
         agent planned (``claims``: the claim count it started from; None: the lock is held)."""
         assert self._planning is not None
-        live = await self.mirror.state()
-        claimed = self.store.claimed_workpieces(exclude_order=order_id)
-        requested = order["requested_workpiece"]
-        if requested is not None and (requested in claimed or requested not in live.workpieces):
-            why = "another order works on it" if requested in claimed else "it is not in the plant"
-            self._finish(order_id, "refused", f"workpiece {requested} is not available ({why})")
-            return "stop"
-        held = self.store.claimed_workpieces(exclude_order=order_id, states=STUCK)
-        # a held (or failed) order's workpieces stay where they are in the view (they block
-        # their modules) and are no stock; running orders' pieces will move on
-        view = planning_view(live, claimed - held, requested)
-        down = modules_down(await self.mirror.bodies(sync=False), StepFailure(""))
         try:
-            plans = await self._agent(self._plan_order, order, view, held, down,
-                                      long=len(order["task"]) > _LONG_TASK_CHARS)
+            planned = await self._manager_plans(order, order["requested_workpiece"], order_id)
         except PlanRefused as exc:
             self._finish(order_id, "refused", exc.reason)
             return "stop"
         except AgentError as exc:
             self._finish(order_id, "failed", f"the manager agent failed: {exc}")
             return "stop"
+        plans, live, held = planned.plans, planned.live, planned.held
         first = plans[0]
         if first.outcome != "planned" or not first.steps:
             self.store.set_plan_only(order_id, first.model_dump(mode="json"))
