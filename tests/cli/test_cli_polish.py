@@ -107,9 +107,11 @@ def test_version_as_an_option_a_command_and_python_dash_m() -> None:
     assert usage.returncode == 64  # the same app, the same codes
 
 
-def test_shell_completion_is_on() -> None:
+def test_shell_completion_is_on(monkeypatch: pytest.MonkeyPatch) -> None:
     helped = _out(runner.invoke(app, ["--help"], env=WIDE))
     assert "--install-completion" in helped and "--show-completion" in helped
+    # the shell named, not detected from the parent process (not a shell under every runner)
+    monkeypatch.setenv("_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION", "1")
     script = runner.invoke(app, ["--show-completion", "bash"])
     assert script.exit_code == 0 and "_FLEXPROD_COMPLETE=complete_bash" in script.output
     flexprod = Path(sys.executable).with_name("flexprod")
