@@ -47,7 +47,7 @@ from flexprod.plant.service import create_control_app
 from flexprod.plant.simulator import SimulatedPlant
 from flexprod.security.client import BearerAuth
 from flexprod.security.hosts import ControlHosts
-from flexprod.security.startup import ServiceAccess, service_access
+from flexprod.security.startup import ServiceAccess, server_config, service_access
 from flexprod.twin.builder import build_twin
 from flexprod.twin.client import TwinClient
 from flexprod.twin.interfaces import OpcUaAddress
@@ -100,8 +100,7 @@ class ServerThread:
             raise MesError(f"cannot listen on {host}:{port} for the {name}: {exc}") from exc
         self.host = host
         self.port = int(self._sock.getsockname()[1])
-        self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on",
-                                                     timeout_graceful_shutdown=3))
+        self.server = uvicorn.Server(server_config(app, lifespan="on"))
         self._thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self._sock]},
                                         daemon=True, name=f"flexprod-{name}")
 

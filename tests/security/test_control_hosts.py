@@ -77,6 +77,27 @@ def test_control_hosts_match_host_and_port() -> None:
         ControlHosts.parse(["plant:notaport"])
 
 
+@pytest.mark.parametrize("port", ["+19997", "1_9997", " 19997", "\u0661\u0669\u0669\u0669\u0667",
+                                  "19997 "])
+def test_a_port_only_another_parser_reads_is_refused(port: str) -> None:
+    """Found by attacking: with port 80 allowed, ``http://127.0.0.1:+19997/…`` was taken for
+    port 80 by the check while httpx connected to 19997 and sent the operator's token."""
+    hosts = ControlHosts.parse(["127.0.0.1:15010", "127.0.0.1:80"])
+    url = f"http://127.0.0.1:{port}/cnc_1/functionalities/clamp"
+    assert not hosts.allows(url)
+    assert not ControlHosts.host_of("http://127.0.0.1:1").allows(url)  # even any port
+    assert hosts.allows("http://127.0.0.1:80/cnc_1/functionalities/clamp")
+    assert hosts.allows("http://127.0.0.1/cnc_1/functionalities/clamp")
+
+
+def test_the_check_and_the_connection_read_a_url_alike() -> None:
+    hosts = ControlHosts.parse(["127.0.0.1:15010"])
+    assert hosts.allows("http://127.0.0.1:015010/x")  # both read 15010
+    for url in ("http://127.0.0.1:15010\\@203.0.113.9/x", "http://127.0.0.1:15010@203.0.113.9/x",
+                "http://[127.0.0.1]:15010/x"):
+        assert not hosts.allows(url), url
+
+
 @pytest.mark.parametrize("command", [["serve", "--mes-port", "0", "--db", "{tmp}/mes.db"],
                                      ["plan", "produce a steel sheet with a hole"],
                                      ["twin", "show"]])

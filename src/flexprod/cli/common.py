@@ -277,7 +277,9 @@ def serve_app(app: Any, sock: socket.socket) -> None:
     """Run ``app`` with uvicorn on a socket from :func:`listen` until Ctrl-C or SIGTERM."""
     import uvicorn
 
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=3))
+    from flexprod.security.startup import server_config
+
+    server = uvicorn.Server(server_config(app))
     # uvicorn re-raises SIGTERM once it has shut down; with the default handler that kills
     # the process before the caller's clean-up (its published token file) can run
     previous = signal.signal(signal.SIGTERM, _stopped)

@@ -22,11 +22,13 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from urllib.parse import urlsplit
 
+import httpx
+
 from flexprod.errors import SecurityError
 
 __all__ = ["CONTROL_SCHEMES", "DEFAULT_PORTS", "ENV_CONTROL_HOSTS", "LOOPBACK_NAMES",
-           "ControlHosts", "HostAllowlist", "exact_host", "host_of_header", "normal_host",
-           "origin_of"]
+           "UNREADABLE_PORT", "ControlHosts", "HostAllowlist", "exact_host", "host_of_header",
+           "normal_host", "origin_of", "sent_origin"]
 
 ENV_CONTROL_HOSTS = "FLEXPROD_CONTROL_HOSTS"
 LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
@@ -67,17 +69,37 @@ def host_of_header(value: str) -> str | None:
     return normal_host(match.group(1) or match.group(2))
 
 
+#: the port of a URL whose port is not plain digits: no port a host is allowed on
+UNREADABLE_PORT = -1
+
+
 def origin_of(url: str) -> tuple[str, str, int | None]:
-    """(scheme, exact host, port) of a URL, the port explicit (80/443/4840 when omitted)."""
-    parts = urlsplit(url)
+    """(scheme, exact host, port) of a URL, the port explicit (80/443/4840 when omitted;
+    :data:`UNREADABLE_PORT` for ``:+80``, ``:1_0`` or other scripts' digits, which other
+    parsers, httpx's among them, read as a port: never the default)."""
+    try:
+        parts = urlsplit(url)
+    except ValueError:  # e.g. an IPv4 address in brackets
+        return "", "", UNREADABLE_PORT
     try:
         port = parts.port
     except ValueError:
-        port = None
+        port = UNREADABLE_PORT
     scheme = parts.scheme.lower()
     if port is None:
         port = DEFAULT_PORTS.get(scheme)
     return scheme, exact_host(parts.hostname or ""), port
+
+
+def sent_origin(url: str) -> tuple[str, str, int | None] | None:
+    """The origin httpx connects to for ``url`` (it sends the MES's calls), or None if it
+    cannot read it: a URL is allowed only if this and :func:`origin_of` agree."""
+    try:
+        parsed = httpx.URL(url)
+    except (httpx.InvalidURL, TypeError, ValueError):
+        return None
+    scheme = parsed.scheme.lower()
+    return scheme, exact_host(parsed.host), parsed.port or DEFAULT_PORTS.get(scheme)
 
 
 def _local_addresses(host: str) -> set[str]:
@@ -165,9 +187,13 @@ class ControlHosts:
         return cls(frozenset((h, p) for _, h, p in map(origin_of, urls)))
 
     def allows(self, url: str) -> bool:
-        scheme, host, port = origin_of(url)
-        return scheme in CONTROL_SCHEMES and any(
-            h == host and (p is None or p == port) for h, p in self.hosts)
+        """A control scheme, an allowed host and port, and a URL that the checking parser
+        and the sending one read alike (else the check and the connection could differ)."""
+        origin = origin_of(url)
+        scheme, host, port = origin
+        return scheme in CONTROL_SCHEMES and port != UNREADABLE_PORT \
+            and sent_origin(url) == origin and any(
+                h == host and (p is None or p == port) for h, p in self.hosts)
 
     def describe(self) -> str:
         shown = sorted((f"[{h}]" if ":" in h else h) + (f":{p}" if p else "")

@@ -14,6 +14,7 @@ import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from flexprod.security.guard import AccessConfig
 from flexprod.security.hosts import HostAllowlist
@@ -27,7 +28,20 @@ from flexprod.security.tokens import (
     service_tokens,
 )
 
-__all__ = ["ServiceAccess", "service_access"]
+if TYPE_CHECKING:
+    import uvicorn
+
+__all__ = ["ServiceAccess", "server_config", "service_access"]
+
+
+def server_config(app: Any, **options: Any) -> uvicorn.Config:
+    """How every service of ours runs under uvicorn: 3 s to finish on SIGTERM, and no
+    ``X-Forwarded-*`` header believed (uvicorn believes them from 127.0.0.1 by default, so
+    any local client could write another address into the audit trail)."""
+    import uvicorn  # not at import: the CLI starts without it
+
+    return uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=3,
+                          proxy_headers=False, **options)
 
 
 @dataclass
