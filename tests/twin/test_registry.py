@@ -7,14 +7,16 @@ from typing import Any
 
 import httpx
 import pytest
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
 from fastapi.testclient import TestClient
 from typer.testing import CliRunner
 
 from flexprod.cli import app as cli
-from flexprod.errors import TwinConnectionError
+from flexprod.errors import SecurityError, TwinConnectionError
 from flexprod.model.description import PlantDescription
+from flexprod.security.client import BearerAuth
 from flexprod.security.hosts import ControlHosts
+from flexprod.stack import ServerThread
 from flexprod.twin.builder import TwinEnvironment
 from flexprod.twin.client import TwinClient, descriptor_url
 from flexprod.twin.ids import b64url_encode
@@ -180,3 +182,35 @@ def test_cli_twin_show_from_a_registry(env: TwinEnvironment) -> None:
     assert shown.exit_code == 0, shown.output
     assert '"plant": "ias_lab"' in shown.output and "cnc_1/functionalities/drill" in shown.output
     assert both.exit_code != 0 and "not both" in both.output
+
+
+def test_a_registry_cannot_lead_the_client_and_its_token_to_another_host() -> None:
+    """Found by attacking: a registry's descriptor pointing at 127.0.0.2 got the MES's
+    operator token sent there. Now refused before anything is sent."""
+    heard: list[str] = []
+    listener = FastAPI()
+
+    @listener.get("/{path:path}")
+    def anything(path: str, request: Request) -> dict[str, Any]:
+        heard.append(request.headers.get("authorization", ""))
+        return {}
+
+    thief = ServerThread(listener, host="127.0.0.2", name="listener").start()
+    try:
+        registry = FastAPI()
+
+        @registry.get("/shell-descriptors")
+        def listing(limit: int = 100) -> dict[str, Any]:
+            return {"paging_metadata": {}, "result": [{
+                "id": "urn:x:plant", "endpoints": [{"interface": "AAS-3.0", "protocolInformation": {
+                    "href": f"{thief.url}/shells/x", "endpointProtocol": "HTTP"}}]}]}
+
+        with LiveServer(registry) as reg, \
+                TwinClient(reg.url, registry=True, control_hosts=HOSTS,
+                           auth=BearerAuth("operator-secret-000001")) as client, \
+                pytest.raises(SecurityError, match="127.0.0.2") as err:
+            client.plant()
+        assert "--control-host" in str(err.value)
+        assert heard == []
+    finally:
+        thief.stop()

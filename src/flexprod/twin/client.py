@@ -61,6 +61,10 @@ class TwinClient:
         # where the twin's functionality URLs may point: given, else FLEXPROD_CONTROL_HOSTS,
         # else the AAS server's host (a plant's twin and its control services run there)
         self.control_hosts = control_hosts or ControlHosts.configured(self.base_url)
+        # where a registry's descriptors may lead this client, and its token: the registry's
+        # host (any port: BaSyx runs its repository beside it) and the control hosts
+        self.twin_hosts = ControlHosts(ControlHosts.host_of(self.base_url).hosts
+                                       | self.control_hosts.hosts)
         # the token: ``auth``, else FLEXPROD_TOKEN or the one the AAS server published
         self._http = httpx.Client(base_url=self.aas_url, timeout=timeout, transport=transport,
                                   auth=auth or BearerAuth())
@@ -146,20 +150,31 @@ class TwinClient:
     def _submodel_url(self, submodel_id: str) -> str:
         """Where a submodel is: its shell's descriptor said, else the Submodel Registry."""
         if submodel_id not in self._submodel_urls:
-            self._submodel_urls[submodel_id] = descriptor_url(
+            where = self._where("submodel descriptor")
+            self._submodel_urls[submodel_id] = self._followed(descriptor_url(
                 self._get_json(f"/submodel-descriptors/{b64url_encode(submodel_id)}"),
-                "SUBMODEL", "/submodels/", self._where("submodel descriptor"))
+                "SUBMODEL", "/submodels/", where), where)
         return self._submodel_urls[submodel_id]
 
     def _shell_of(self, descriptor: Any) -> model.AssetAdministrationShell:
         """The shell a registry's descriptor points at; its submodels' endpoints are noted."""
         where = self._where("shell descriptor")
-        url = descriptor_url(descriptor, "AAS", "/shells/", where)
+        url = self._followed(descriptor_url(descriptor, "AAS", "/shells/", where), where)
         for sm in descriptor.get("submodelDescriptors") or []:
             if isinstance(sm, dict) and isinstance(sm.get("id"), str):
-                self._submodel_urls[sm["id"]] = descriptor_url(sm, "SUBMODEL", "/submodels/",
-                                                               where)
+                self._submodel_urls[sm["id"]] = self._followed(
+                    descriptor_url(sm, "SUBMODEL", "/submodels/", where), where)
         return self._get_object(url, model.AssetAdministrationShell)
+
+    def _followed(self, url: str, where: str) -> str:
+        """``url`` if this client may go there with its token; :class:`SecurityError` before
+        anything is sent if a descriptor leads off the registry's and the plant's hosts."""
+        if not self.twin_hosts.allows(url):
+            raise SecurityError(
+                f"{where}: the endpoint {url} is on none of the hosts this client may send "
+                f"its token to ({self.twin_hosts.describe()}); refused (name that host with "
+                "--control-host if the repository is there)")
+        return url
 
     def _where(self, what: str) -> str:
         return f"{'AAS registry' if self.registry else 'AAS server'} {self.aas_url}: {what}"
