@@ -55,6 +55,30 @@ def test_parameters_reach_the_plant(tmp_path: Path, task: str, feature: str,
     run(go())
 
 
+@pytest.mark.parametrize(("task", "expected"), [
+    ("a steel nameplate with an 8 mm hole 10 mm deep",
+     {"drilled": {"depth_mm": 10, "diameter_mm": 8}, "milled": {"depth_mm": 2}}),
+    ("an aluminium nameplate milled 1 mm deep with a hole 4 mm deep",
+     {"drilled": {"depth_mm": 4}, "milled": {"depth_mm": 1}}),
+    ("a plastic sheet with a yellow coat and a black logo",
+     {"coated": {"color": "yellow"}, "painted_pattern": {"color": "black"}}),
+])
+def test_two_features_made_in_one_visit_keep_their_own_parameters(
+        tmp_path: Path, task: str, expected: dict[str, dict[str, Any]]) -> None:
+    """Found by trying wordings: the milling's depth (or the logo's colour) was taken for the
+    drilling's (the coat's) as well, and a correct product was held as not ordered."""
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            detail = await _order(h, task)
+            assert detail["state"] == "done", detail["reason"]
+            applied = applied_parameters(h.plant.description, h.plant_calls(),
+                                         detail["workpiece"])
+            for feature, params in expected.items():
+                for key, value in params.items():
+                    assert applied[feature][key] == pytest.approx(value), (feature, applied)
+    run(go())
+
+
 def test_a_quantity_makes_that_many_products(tmp_path: Path) -> None:
     async def go() -> None:
         async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:

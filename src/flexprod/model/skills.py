@@ -252,9 +252,11 @@ def applied_parameters(plant: PlantDescription, events: Iterable[dict[str, Any]]
                        product: str) -> dict[str, dict[str, Any]]:
     """The parameters the plant applied to each feature of a product, read from the event log.
 
-    A feature's parameters are those of the calls of the visit (consecutive calls at one
-    module) in which a call made the feature, restricted to the feature's order parameters;
-    the last visit that made a feature wins (rework).
+    A feature's parameters are those in force when the call that made it ran: the latest
+    value of each of the feature's order parameters among the calls of the visit
+    (consecutive calls at one module) up to that call. So a drilling's depth is not the
+    depth of the milling after it, nor a coat's colour the logo's painted next; the last
+    visit that made a feature wins (rework).
     """
     visits: list[tuple[str, list[dict[str, Any]]]] = []
     for ev in events:
@@ -269,20 +271,15 @@ def applied_parameters(plant: PlantDescription, events: Iterable[dict[str, Any]]
         mod = plant.module(module)
         if mod is None or module == OUTSIDE:
             continue
-        made: set[str] = set()
+        in_force: dict[str, Any] = {}  # the latest value of each parameter in this visit
         for ev in calls:
+            in_force.update((k, v) for k, v in (ev.get("params") or {}).items()
+                            if v is not None)
             func = mod.functionality(str(ev.get("functionality")))
-            if func is not None:
-                made |= call_meaning(mod, func).features
-        for feature in sorted(made):
-            names = {p.name for s in mod.skills if feature in s.adds_features
-                     for p in order_parameters(mod, s)}
-            values: dict[str, Any] = {}
-            for ev in calls:
-                for key, value in (ev.get("params") or {}).items():
-                    if key in names and value is not None:
-                        values[key] = value
-            out[feature] = values
+            for feature in sorted(call_meaning(mod, func).features if func else ()):
+                names = {p.name for s in mod.skills if feature in s.adds_features
+                         for p in order_parameters(mod, s)}
+                out[feature] = {k: v for k, v in in_force.items() if k in names}
     return out
 
 
