@@ -103,6 +103,28 @@ def test_a_broken_tool_without_a_second_cnc_brings_the_piece_back_and_alerts(
     run(go())
 
 
+def test_a_held_order_whose_piece_went_back_to_storage_is_finished_on_request(
+        tmp_path: Path) -> None:
+    """Found by a new user: after a broken tool the piece is brought back and the order
+    held; once the tool is fixed, ``recover`` answered "return_to_storage: wp-alu-1 is
+    already in storage" and held it again (the last recovery had been a return, and a
+    return is only ever continued by returning)."""
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            held = await _order(h, "drill a hole in an aluminium sheet", {
+                "module": "cnc_1", "functionality": "drill", "mode": "broken_tool"})
+            assert held["state"] == "held"
+            assert h.plant.state.location("wp-alu-1").module == "storage_1"
+            await h.http.delete("/faults")
+            await h.mes.recover(held["id"])
+            done = await h.mes.wait(held["id"], timeout_s=60)
+            assert done["state"] == "done", done["reason"]
+            assert h.plant.state.workpieces["wp-alu-1"].features == ["drilled"]
+            assert h.plant.state.location("wp-alu-1").module == "storage_1"
+            assert _recoveries(done)[-1] == ("refused", "rework")
+    run(go())
+
+
 def _redundant() -> PlantDescription:
     return load_description(REDUNDANT)
 

@@ -80,14 +80,17 @@ def choose_recovery(twin: TwinPlant, live: PlantState, failure: StepFailure, *,
     ``max_recoveries`` bounds them all.
     """
     policy: RecoveryPolicy = twin.description.recovery
-    if actions is None:  # ``actions`` given: a recovery people asked for (not bounded)
+    asked = actions is not None  # a recovery people asked for: not bounded, and it may
+    # finish an order whose piece was on its way back (or is back) in storage
+    if actions is None:
         if len(history) >= policy.max_recoveries:
             return None, f"{len(history)} recoveries already (the policy allows " \
                          f"{policy.max_recoveries})"
         actions = list(policy.actions(failure.cause)[_used(history, failure.cause):])
     why: list[str] = []
     for action in actions:
-        if returning and action not in ("return_to_storage", "wait_retry", "hold"):
+        if returning and not asked and action not in ("return_to_storage", "wait_retry",
+                                                      "hold"):
             continue  # a workpiece on its way back is only brought back
         found = _try(action, twin, live, failure, product, workpiece, done, down, claimed)
         if isinstance(found, Recovery):
