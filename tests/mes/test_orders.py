@@ -289,3 +289,18 @@ def test_an_order_of_several_workpieces_resumes_after_a_restart(tmp_path: Path) 
 
     order_id = run(first())
     run(second(order_id))
+
+
+def test_modules_are_idle_once_the_order_is_done(tmp_path: Path) -> None:
+    """Found by a new user: ``flexprod status`` showed storage_1 and the robot busy after
+    every order (a call's answer carried its module's status taken while the call still
+    held the module, and the MES kept that)."""
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            detail = await _order(h, "produce a steel sheet with a hole")
+            assert detail["state"] == "done", detail["reason"]
+            answers = [c["result"]["status"] for c in detail["calls"]]
+            assert answers and not any(status["busy"] for status in answers)
+            seen = await h.mes.mirror.bodies(sync=False)
+            assert {m: b["busy"] for m, b in seen.items() if b["busy"]} == {}
+    run(go())

@@ -466,7 +466,9 @@ class SimulatedPlant:
             body = {
                 "ok": True, "module": mod.id, "functionality": func.name,
                 "params": result.params, "started_s": start, "finished_s": end,
-                "duration_s": result.duration_s, "status": self.status(mod.id),
+                "duration_s": result.duration_s,
+                # as the call ends: the module's lock, which this call holds, goes with it
+                "status": {**self.status(mod.id), "busy": False},
                 # the other modules whose places the call changed (a robot's unload),
                 # as they are now: a client sees the effect without reading them
                 "touched": {m: self.status(m) for m in sorted(diff.touched_modules)
