@@ -172,6 +172,12 @@ class TaskRequest:
     problems: list[tuple[str, str]] = field(default_factory=list)
     #: "ship both", "send them all": the shipping is for every product of the task
     ship_all: bool = False
+    #: every material the product's words name, and those they rule out ("not steel",
+    #: "anything but wood"): what the product is made of must agree with both
+    materials_named: list[str] = field(default_factory=list)
+    materials_ruled_out: list[str] = field(default_factory=list)
+    #: check skills the task asks to leave out ("do not test it"), and the words that did
+    checks_ruled_out: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def asks_for_something(self) -> bool:
@@ -520,11 +526,19 @@ class _Collect:
             words = " ".join(tokens[occ.start:occ.end])
             kinds = {k for k, _ in meanings}
             why = self.ignored(occ.start, narrative_ok)
+            material = next((v for k, v in meanings if k == "material"), None)
+            if material is not None and why is None:
+                (req.materials_ruled_out if occ.negated else req.materials_named).append(
+                    material)
             if occ.negated:
+                if why is None:
+                    req.checks_ruled_out += [
+                        (v, words) for k, v in meanings
+                        if k == "skill" and vocab.skills[v][1].kind == "check"]
                 req.notes.append(f"ignored negated {words!r}")
                 continue
-            if "material" in kinds and why is None and req.material is None:
-                req.material = next(v for k, v in meanings if k == "material")
+            if material is not None and why is None and req.material is None:
+                req.material = material
                 req.notes.append(f"material {req.material} from {words!r}")
             if "shape" in kinds and req.shape is None and why is None:
                 req.shape = next(v for k, v in meanings if k == "shape")

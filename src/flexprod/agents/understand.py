@@ -32,10 +32,13 @@ from flexprod.agents.wording import (
     GENERIC_COLOURS,
     IDENTIFIER,
     MODIFIER_WORDS,
+    NUMBER_WORDS,
+    SHADE_WORDS,
     SOLID_SHAPES,
     STOPWORDS,
     URL_PATTERN,
     foreign_language,
+    is_numeral,
     stem,
     tokenize,
     unit_of,
@@ -135,7 +138,7 @@ class KeywordReader:
             held = ", ".join(sorted(w.id for w, _ in stock(plant, state))) or "none"
             return self._refuse(text, f"{unknown}: no such workpiece (nor module) in the "
                                 f"plant (in stock: {held})", "stock")
-        masked, texts = _mask_texts(masked)
+        masked, texts = _mask_texts(masked, plant)
         requests = read_products(masked, plant, ids)
         notes = [n for req in requests for n in req.notes]
         try:  # what a product is made of comes before how it looks and what is done to it
@@ -151,6 +154,12 @@ class KeywordReader:
         colour = _unknown_colour(text, plant)
         if colour is not None:
             return self._refuse(text, colour, "parameter", notes)
+        unread = _unread_detail(text, plant)
+        if unread is not None:
+            return self._refuse(text, unread, "parameter", notes)
+        rule = next((r for req in requests if (r := _rule_left_out(req, plant))), None)
+        if rule is not None:
+            return self._refuse(text, rule, "rules", notes)
         too_many = products_problem(len(requests))  # one order, not a catalogue
         if too_many is not None:
             return self._refuse(text, too_many, "parameter", notes)
@@ -200,13 +209,26 @@ def _mask_ids(text: str, state: PlantState, plant: PlantDescription
 _QUOTED = re.compile(r"[\"“„'‘]([A-Za-z][^\"”“'’]{0,60})[\"”’']")
 _NAMED_TEXT = re.compile(r"\b(?:text|word|words|name|lettering|letters|inscription|label)"
                          r"\s+([A-Z][A-Za-z0-9-]*)")
-_NAMED_PATTERN = re.compile(r"\b(?:an?|the)\s+([a-z]{3,20})\s+pattern\b")
+_NAMED_PATTERN = re.compile(r"\b([a-z]{3,20})\s+pattern\b")
 
 
-def _mask_texts(text: str) -> tuple[str, list[str]]:
+def _plant_words(plant: PlantDescription) -> set[str]:
+    """Words (and their stems) that mean something to the plant: never a pattern's name
+    ("an engraved star pattern": star is the name, engraved the skill)."""
+    words = {w for m in plant.modules for s in m.skills
+             for text in [*s.keywords, s.name, *s.adds_features, *s.adds_checks]
+             for w in re.findall(r"[a-z]+", text.lower().replace("_", " "))}
+    words |= {str(v).lower() for m in plant.modules for s in m.skills
+              for p in order_parameters(m, s) for v in p.enum or []}
+    return words | {stem(w) for w in words} | GENERIC_COLOURS | SHADE_WORDS
+
+
+def _mask_texts(text: str, plant: PlantDescription) -> tuple[str, list[str]]:
     """Texts to print or engrave: quoted ("ACME"), named ("the text ACME") or a pattern's
-    name ("a star pattern"); taken out of the text so their words are not read as wishes."""
+    name ("a star pattern", "an engraved star pattern"); taken out of the text so their
+    words are not read as wishes."""
     found: list[str] = []
+    known = _plant_words(plant)
 
     def keep(m: re.Match[str]) -> str:
         found.append(m.group(1).strip())
@@ -216,7 +238,8 @@ def _mask_texts(text: str) -> tuple[str, list[str]]:
     out = _NAMED_TEXT.sub(keep, out)
     for m in _NAMED_PATTERN.finditer(out):
         word = m.group(1)
-        if word not in STOPWORDS and word not in MODIFIER_WORDS:
+        if word not in STOPWORDS and word not in MODIFIER_WORDS and word not in known \
+                and stem(word) not in known:
             found.append(word)
             out = out.replace(m.group(0), m.group(0).replace(word, " "), 1)
     return out, found
@@ -251,11 +274,56 @@ def _unknown_colour(text: str, plant: PlantDescription) -> str | None:
     if not colour_params:
         return None
     offered = {v for _, p in colour_params for v in p.enum or []}
-    for tok in tokenize(text):
+    tokens = tokenize(text)
+    mod, par = colour_params[0]
+    for i, tok in enumerate(tokens):
+        colour = tok in GENERIC_COLOURS or tok in offered
+        if colour and i > 0 and tokens[i - 1] in SHADE_WORDS:  # "dark red": not red
+            return (f"{tokens[i - 1]} {tok}: the {mod.name} has the colours "
+                    f"{', '.join(par.enum or [])}, no shades of them")
         if tok in GENERIC_COLOURS and tok not in offered:
-            mod, par = colour_params[0]
             return (f"{tok}: the {mod.name} has the colours "
                     f"{', '.join(par.enum or [])}")
+    return None
+
+
+#: a metric thread size ("M8", "M6x1"): a thread, which is more than a hole of that size
+_THREAD_SIZE = re.compile(r"\bm\d{1,2}(?:x\d+(?:\.\d+)?)?\b")
+
+
+def _unread_detail(text: str, plant: PlantDescription) -> str | None:
+    """A detail the reader would otherwise drop or misread: a hole's radius where the plant
+    takes diameters, a thread size, a choice of quantities ("one or two")."""
+    tokens = tokenize(text)
+    names = {p.name for m in plant.modules for s in m.skills for p in order_parameters(m, s)}
+    if {"radius", "radii"} & set(tokens) and not any("radius" in n for n in names):
+        diameters = sorted(n for n in names if "diameter" in n)
+        if diameters:
+            return f"radius: this plant takes diameters ({', '.join(diameters)}); give the diameter"
+    ids = {s.id.lower() for m in plant.modules for s in m.skills} | {
+        m.id.lower() for m in plant.modules}  # "skill M1" is the plant's milling
+    thread = next((t.group(0) for t in _THREAD_SIZE.finditer(text.lower())
+                   if t.group(0) not in ids), None)
+    if thread and not any("thread" in k for m in plant.modules for s in m.skills
+                          for k in s.keywords):
+        return (f"{thread.upper()}: a thread size, and this plant cuts no threads "
+                "(give a hole's diameter for a plain hole)")
+    for i in range(len(tokens) - 2):
+        a, b = tokens[i], tokens[i + 2]
+        if tokens[i + 1] == "or" and all(w in NUMBER_WORDS or is_numeral(w) for w in (a, b)):
+            return f"{a} or {b}: say exactly how many (or which size)"
+    return None
+
+
+def _rule_left_out(req: TaskRequest, plant: PlantDescription) -> str | None:
+    """A check the task asks to leave out that a process rule of the plant requires."""
+    for skill_id, words in req.checks_ruled_out:
+        skill = next((s for m in plant.modules for s in m.skills if s.id == skill_id), None)
+        checks = set(skill.adds_checks) if skill else set()
+        for rule in plant.rules:
+            if rule.params.get("check") in checks:
+                return (f"the task leaves out {words!r}, which the plant's rule {rule.id} "
+                        f"requires: {rule.text}")
     return None
 
 
@@ -278,6 +346,22 @@ def _virtual(plant: PlantDescription, req: TaskRequest, state: PlantState,
 
 
 def _material(req: TaskRequest, plant: PlantDescription, state: PlantState) -> str | None:
+    """What the product is made of; :class:`OrderError` (kind ``material``) when the words
+    do not say it consistently: two materials for one product, or one they rule out."""
+    named = list(dict.fromkeys(req.materials_named))
+    if len(named) > 1:
+        raise OrderError(f"one product of {' and '.join(named)}: a product is of one "
+                         "material (order one product of each, or say which)", kind="material")
+    ruled_out = [m for m in dict.fromkeys(req.materials_ruled_out) if m not in named]
+    chosen = req.material or (state.workpieces[req.workpiece].material
+                              if req.workpiece in state.workpieces else None)
+    if ruled_out and (chosen is None or chosen in ruled_out):
+        others = [m for m in plant.material_names if m not in ruled_out]
+        raise OrderError(f"the task rules out {', '.join(ruled_out)}"
+                         + (f" but asks for {chosen}" if chosen else
+                            " without saying which material to use")
+                         + f": name the material ({', '.join(others) or 'none is left'})",
+                         kind="material")
     if req.workpiece is not None:
         wp = state.workpieces[req.workpiece]
         if req.material is not None and req.material != wp.material:

@@ -163,6 +163,10 @@ GENERIC_OPERATIONS: tuple[str, ...] = (
     "anodizing", "anodising", "galvanize", "galvanise", "galvanizing", "sandblast",
     "heat treat", "heat treatment", "harden", "hardening", "laminate", "crimp", "thread",
     "tap a thread", "weld together", "powder coat", "electroplate", "chrome plate",
+    "countersink", "countersunk", "countersinking", "counterbore", "counterbored",
+    "chamfer", "chamfered", "chamfering", "deburr", "deburred", "deburring", "ream",
+    "reamed", "reaming", "knurl", "knurled", "knurling", "bevel", "bevelled", "beveled",
+    "threaded", "tapped hole",
 )
 
 
@@ -201,17 +205,31 @@ def phrase(text: str) -> tuple[str, ...]:
     return tuple(stem(t) for t in tokenize(text.replace("_", " ")) if t not in PUNCT)
 
 
+#: the first half of a contraction with "n't" ("isn't" reads as ``isn``, ``t``)
+_NOT_CONTRACTED = frozenset({"don", "doesn", "didn", "isn", "aren", "wasn", "weren", "won",
+                             "can", "couldn", "shouldn", "wouldn", "mustn"})
+#: "anything but steel", "any material but wood": a "but" that rules out what follows
+_ANY_BUT = frozenset({"any", "anything", "everything", "all", "material", "materials"})
+#: two words that rule out what follows ("instead of steel", "rather than wood")
+_RULE_OUT_PAIRS = frozenset({("instead", "of"), ("rather", "than"), ("other", "than")})
+
+
 def negated(tokens: list[str], start: int) -> bool:
-    """Whether a mention at ``start`` is negated by a word shortly before it in its clause."""
+    """Whether a mention at ``start`` is negated by a word shortly before it in its clause
+    ("no hole", "isn't painted", "anything but steel", "instead of steel")."""
     for j in range(start - 1, max(-1, start - 5), -1):
         tok = tokens[j]
         if tok in ("with", "without") and j > 0 and tokens[j - 1] in ("not", "no", "nor"):
             return True  # "not with a pattern"
+        if j > 0 and (tokens[j - 1], tok) in _RULE_OUT_PAIRS:
+            return True
+        if tok == "but" and j > 0 and tokens[j - 1] in _ANY_BUT:
+            return True
         if tok in CLAUSE_BREAKS:
             return False
         if tok in _NEGATION_CANCELS:
             return False
-        if tok in NEGATIONS or (tok == "t" and j > 0 and tokens[j - 1] in {"don", "doesn"}):
+        if tok in NEGATIONS or (tok == "t" and j > 0 and tokens[j - 1] in _NOT_CONTRACTED):
             return True
     return False
 
@@ -354,8 +372,13 @@ def number_value(token: str) -> float | None:
 GENERIC_COLOURS = frozenset({
     "red", "blue", "green", "yellow", "black", "white", "grey", "gray", "orange", "purple",
     "violet", "pink", "brown", "cyan", "magenta", "turquoise", "beige", "navy", "maroon",
-    "crimson", "teal", "olive", "lime", "indigo",
+    "crimson", "teal", "olive", "lime", "indigo", "silver", "gold", "golden", "bronze",
+    "ivory", "scarlet", "burgundy", "azure", "charcoal", "aqua", "khaki", "lavender", "lilac",
+    "mauve", "amber", "ochre",
 })
+#: words that ask for a shade of a colour ("dark red"), which no colour parameter offers
+SHADE_WORDS = frozenset({"dark", "light", "pale", "bright", "deep", "neon", "pastel",
+                         "metallic"})
 
 #: frequent function words of languages customers write in, to say which one a task is in
 _LANGUAGE_WORDS: dict[str, frozenset[str]] = {

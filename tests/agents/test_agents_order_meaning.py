@@ -1,0 +1,69 @@
+"""An order means what its words say, found by trying ~120 customer wordings: each task here
+was read wrongly before (a ruled-out material used, a colour or a pattern name dropped, an
+operation the plant lacks left out, a radius read as a diameter, "do not test it" ignored)
+and ended done as something else. Now it is read right or refused with its reason."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from flexprod.agents.understand import understand
+from flexprod.model import PlantState
+from flexprod.twin.view import TwinPlant
+
+
+@pytest.mark.parametrize(("task", "kind", "says"), [
+    # a material the words rule out
+    ("a drilled sheet, not steel", "material", "rules out steel"),
+    ("a drilled sheet that is not made of steel", "material", "rules out steel"),
+    ("a hole in a sheet, any material but steel", "material", "rules out steel"),
+    ("a painted sheet, any material except steel", "material", "rules out steel"),
+    ("a painted sheet that isn't wood", "material", "rules out wood"),
+    # two materials for one product
+    ("a sheet of steel and aluminium with a hole", "material", "one product of steel and"),
+    ("an aluminium sheet with a hole made of steel", "material", "a product is of one"),
+    ("a steel sheet with a hole, no wait, make it aluminium", "material", "one material"),
+    # colours the painting module does not have, shades of the ones it has
+    ("a steel sheet painted silver", "parameter", "silver: the painting module has"),
+    ("a dark red coated steel sheet", "parameter", "dark red"),
+    ("a steel sheet painted light blue", "parameter", "no shades"),
+    # operations the plant does not do
+    ("a steel sheet with a 12 mm countersunk hole", "operation", "countersunk"),
+    ("a steel sheet with a hole, deburred", "operation", "deburred"),
+    ("a steel sheet with a hole and a chamfer", "operation", "chamfer"),
+    # details the reader cannot honour as written
+    ("a steel sheet with a 4 mm radius hole", "parameter", "give the diameter"),
+    ("an M8 hole in a steel sheet", "parameter", "M8: a thread size"),
+    ("one or two drilled steel sheets", "parameter", "one or two: say exactly how many"),
+    ("two or three painted plastic sheets", "parameter", "two or three"),
+    # a check the process rules require
+    ("drill a hole in a steel sheet and do not test it", "rules", "rule R5"),
+    ("drill a hole in a steel sheet without the raw material check", "rules", "rule R3"),
+])
+def test_it_is_refused_with_its_reason(twin: TwinPlant, state: PlantState, task: str,
+                                       kind: str, says: str) -> None:
+    got = understand(task, twin, state)
+    assert got.order is None, got.order
+    assert got.kind == kind and says in (got.reason or ""), (got.kind, got.reason)
+
+
+@pytest.mark.parametrize(("task", "material", "features"), [
+    ("an aluminium sheet with an engraved star pattern", "aluminium",
+     {"engraved_pattern": {"pattern": "star"}}),
+    ("a steel sheet with a red star pattern", "steel",
+     {"painted_pattern": {"color": "red", "pattern": "star"}}),
+    ("a sheet that isn't painted, drilled, steel", "steel", {"drilled": {}}),
+    ("an aluminium sheet with a hole instead of steel", "aluminium", {"drilled": {}}),
+    ("a steel sheet rather than aluminium, drilled", "steel", {"drilled": {}}),
+    ("a stainless steel sheet with a hole", "steel", {"drilled": {}}),
+    ("a steel sheet with a hole, don't forget the quality test", "steel", {"drilled": {}}),
+])
+def test_it_is_read_as_written(twin: TwinPlant, state: PlantState, task: str, material: str,
+                               features: dict[str, dict[str, Any]]) -> None:
+    got = understand(task, twin, state)
+    assert got.order is not None, got.reason
+    (product,) = got.order.products
+    assert product.material == material
+    assert product.features == features
