@@ -120,3 +120,37 @@ def test_an_unreachable_control_service_is_a_failed_result(env: TwinEnvironment)
     assert result["executionState"] == "Failed"
     assert "unreachable" in result["messages"][0]["text"]
     assert f"{CONTROL}/robotino_7/functionalities/move_dock" in result["messages"][0]["text"]
+
+
+@pytest.mark.parametrize("plant_knows_the_caller", [True, False])
+def test_the_plant_hears_who_invoked(env: TwinEnvironment, plant_knows_the_caller: bool) -> None:
+    """Found by attacking: a call made through the AAS server was recorded at the plant as
+    the AAS server's own token ("internal (operator)"), not as the operator who invoked it.
+    It now carries the caller's token; a plant that does not know it (401, nothing done)
+    gets the AAS server's own."""
+    from flexprod.security.client import BearerAuth
+    from flexprod.security.guard import AccessConfig
+    from flexprod.security.tokens import Principal, Role, TokenSet
+
+    caller, own = "op-token-0000000000001", "aas-server-token-00001"
+    heard: list[str] = []
+    plant = FastAPI()
+
+    @plant.post("/{module}/functionalities/{name}")
+    async def call(request: Request) -> JSONResponse:
+        token = request.headers.get("authorization", "")
+        heard.append(token)
+        if token == f"Bearer {caller}" and not plant_knows_the_caller:
+            return JSONResponse({"error": {"type": "unauthorized"}}, status_code=401)
+        return JSONResponse({"ok": True})
+
+    access = AccessConfig(tokens=TokenSet([(caller, Principal("op", Role.OPERATOR))]))
+    app = create_aas_app(TwinStore(env), control_transport=httpx.ASGITransport(plant),
+                         access=access, control_auth=BearerAuth(own))
+    client = TestClient(app, base_url="http://127.0.0.1")
+    res = client.post(INVOKE, json={"inputArguments": [arg("target", "cnc_1")]},
+                      headers={"Authorization": f"Bearer {caller}"})
+    assert res.status_code == 200 and res.json()["success"] is True, res.text
+    expected = [f"Bearer {caller}"] if plant_knows_the_caller else [f"Bearer {caller}",
+                                                                     f"Bearer {own}"]
+    assert heard == expected

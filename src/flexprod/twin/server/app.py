@@ -31,7 +31,7 @@ from fastapi import APIRouter, Depends, FastAPI, Query, Request
 from fastapi.responses import JSONResponse, RedirectResponse, Response
 
 from flexprod.errors import TwinNotFoundError, TwinRequestError
-from flexprod.security.guard import AccessConfig, install_guard
+from flexprod.security.guard import AccessConfig, install_guard, token_of
 from flexprod.security.policies import aas_policy
 from flexprod.twin import encoding
 from flexprod.twin.ids import b64url_decode
@@ -369,7 +369,8 @@ def create_aas_app(store: TwinStore, *, prefix: str = "",
         op = operation_at(sm, path)
         params = parse(op, await read_body(request))
         return await invoke_operation(op, params, transport=control_transport,
-                                      timeout=invoke_timeout, auth=control_auth)
+                                      timeout=invoke_timeout, auth=control_auth,
+                                      caller_token=token_of(request))
 
     @sub.post("/submodel-elements/{path}/invoke")
     async def invoke(path: str, request: Request,

@@ -79,21 +79,26 @@ def _bind(declared: dict[str, model.SubmodelElement], id_short: str, value: Any
 
 async def invoke_operation(op: model.Operation, params: dict[str, Any], *,
                            transport: httpx.AsyncBaseTransport | None = None,
-                           timeout: float = 30.0, auth: httpx.Auth | None = None
+                           timeout: float = 30.0, auth: httpx.Auth | None = None,
+                           caller_token: str | None = None
                            ) -> tuple[bool, str, list[dict[str, Any]]]:
     """POST ``params`` to the control service; (success, response text, messages).
 
-    ``auth``: the AAS server's own token for the control services (it was asked by an
-    operator; it calls as itself)."""
+    The call carries the caller's own token (``caller_token``), so that the plant's audit
+    trail names who asked; if the plant does not know that token (401: nothing was done),
+    it is sent again with ``auth``, the AAS server's own token for the control services."""
     url = delegation_url(op)
     if not url.lower().startswith(("http://", "https://")):  # an opc.tcp:// method
         return False, "", [_message(
             "Error", f"the functionality is served over OPC UA at {url}: call it there "
             "(this AAS server delegates invocations over HTTP only)", "501")]
+    own = auth or BearerAuth()
     try:
-        async with httpx.AsyncClient(transport=transport, timeout=timeout,
-                                     auth=auth or BearerAuth()) as client:
-            response = await client.post(url, json=params)
+        async with httpx.AsyncClient(transport=transport, timeout=timeout) as client:
+            response = await client.post(url, json=params,
+                                         auth=BearerAuth(caller_token) if caller_token else own)
+            if caller_token and response.status_code == 401:
+                response = await client.post(url, json=params, auth=own)
     except httpx.HTTPError as exc:
         return False, "", [_message("Error", f"control service {url} unreachable: {exc}", "502")]
     text = response.text
