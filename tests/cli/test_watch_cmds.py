@@ -195,3 +195,24 @@ def test_approve_lets_a_waiting_order_run_to_done(mes: str) -> None:
     assert again.exit_code == 1
     assert f"order {order_id} cannot be approved: order {order_id} is already done" \
         in _out(again)
+
+
+def test_recover_and_cancel_a_held_order_from_the_command_line(stack: Stack, mes: str) -> None:
+    """A new user found no command for them (only curl): a broken tool holds the order with
+    its piece back in storage; once the tool is fixed, ``flexprod recover`` finishes it; a
+    second held order is cancelled with ``flexprod cancel``."""
+    assert stack.urls is not None
+    control = stack.urls.control_url
+    fault = {"module": "cnc_1", "functionality": "drill", "mode": "broken_tool"}
+    for command, end in (("recover", "done"), ("cancel", "cancelled")):
+        assert authed.post(control + "/faults", json=fault).status_code in (200, 201)
+        order_id = _submit(mes)
+        _until(mes, order_id, "held", timeout=60)
+        assert authed.delete(control + "/faults").status_code in (200, 204)
+        res = runner.invoke(app, [command, str(order_id), "--mes", mes, "--json"])
+        assert res.exit_code == 0, _out(res)
+        assert json.loads(res.stdout)["id"] == order_id
+        final = _until(mes, order_id, end, "held", "failed", timeout=60)
+        assert final["state"] == end, final["reason"]
+    again = runner.invoke(app, ["recover", str(order_id), "--mes", mes])
+    assert again.exit_code == 1 and f"order {order_id} cannot be recovered" in _out(again)

@@ -321,28 +321,46 @@ def events_command(
         _client_error(exc, mes)
 
 
-def approve_command(order_id: OrderIdArg, mes: MesOpt = MES_URL,
-                    json_out: JsonOpt = False) -> None:
-    """Let an order that awaits approval run (its plan: flexprod order N)."""
+def _order_action(order_id: int, mes: str, json_out: bool, action: str, done: str) -> None:
+    """POST ``/orders/{id}/{action}`` and say what became of the order."""
     try:
         with mes_client(mes) as client:
-            order = mes_call(client, "POST", f"/orders/{order_id}/approve")
+            order = mes_call(client, "POST", f"/orders/{order_id}/{action}")
     except MesAnswerError as exc:
         if exc.status == 404:
             fail(f"no order {order_id} at the MES at {mes}")
         if exc.status == 409:
-            fail(f"order {order_id} cannot be approved: {exc}")
+            fail(f"order {order_id} cannot be {done}: {exc}")
         _client_error(exc, mes)
     except FlexprodError as exc:
         _client_error(exc, mes)
     if json_out:
         print_json(order)
         return
-    console.print(f"Order {order_id} approved ({order['state']}): "
+    console.print(f"Order {order_id} {done} ({order['state']}): "
                   f"{task_title(order.get('task') or '')}", style="bold green",
                   highlight=False, markup=False)
     console.print(f"follow it: flexprod order {order_id} --follow", highlight=False,
                   markup=False)
+
+
+def approve_command(order_id: OrderIdArg, mes: MesOpt = MES_URL,
+                    json_out: JsonOpt = False) -> None:
+    """Let an order that awaits approval run (its plan: flexprod order N)."""
+    _order_action(order_id, mes, json_out, "approve", "approved")
+
+
+def recover_command(order_id: OrderIdArg, mes: MesOpt = MES_URL,
+                    json_out: JsonOpt = False) -> None:
+    """Finish a held order from the plant as it is now, else bring its workpiece back to
+    storage (once the cause, a fault or a broken tool, is gone)."""
+    _order_action(order_id, mes, json_out, "recover", "recovered")
+
+
+def cancel_command(order_id: OrderIdArg, mes: MesOpt = MES_URL,
+                   json_out: JsonOpt = False) -> None:
+    """Cancel an order; a held one first brings its workpiece back to storage."""
+    _order_action(order_id, mes, json_out, "cancel", "cancelled")
 
 
 def register(app: typer.Typer) -> None:
@@ -353,4 +371,6 @@ def register(app: typer.Typer) -> None:
     app.command("orders")(orders_command)
     app.command("events")(events_command)
     app.command("approve")(approve_command)
+    app.command("recover")(recover_command)
+    app.command("cancel")(cancel_command)
     order_app.command("show")(order_show)

@@ -52,7 +52,14 @@ from flexprod.mes.observe import (
     touched_modules,
 )
 from flexprod.mes.plant_client import CallOutcome, PlantClient
-from flexprod.mes.recovery import NO_REPLAN, Recovery, StepFailure, choose_recovery, modules_down
+from flexprod.mes.recovery import (
+    NO_REPLAN,
+    Recovery,
+    StepFailure,
+    already_stored,
+    choose_recovery,
+    modules_down,
+)
 from flexprod.mes.store import ACTIVE_STATES, TERMINAL_STATES, OrderStore
 from flexprod.model.order import Order, ProductOrder, check_order, order_text
 from flexprod.model.recovery import cause_of
@@ -417,6 +424,13 @@ class Mes:
         last = max((s["idx"] for s in steps if s["state"] != "pending"), default=-1)
         failure = StepFailure("recovery requested", "refused")
         action = "rework" if finish else "return_to_storage"
+        if not finish and await self._stored_already(order_id, last):
+            wp = self._step_workpiece(order_id, max(last, 0))
+            where = await self._snapshot(order_id)
+            self._finish(order_id, "cancelled", f"cancelled; {wp} is in storage ({where})")
+            await self.locks.leave(order_id)
+            await self._notify_finished()
+            return
         route = None
         try:
             route = await self._recover(order_id, last, _Held(failure.text, failure),
@@ -428,6 +442,16 @@ class Mes:
             await self._notify_finished()
             return
         await self._run_order(order_id)
+
+    async def _stored_already(self, order_id: int, idx: int) -> bool:
+        """Whether the workpiece of the order's step ``idx`` rests in storage (a cancel of
+        a held order then has nothing to bring back); False if the plant cannot be read
+        (the recovery then says so)."""
+        wp = self._step_workpiece(order_id, max(idx, 0))
+        try:
+            return wp is not None and already_stored(self.twin, await self.mirror.state(), wp)
+        except FlexprodError:
+            return False
 
     async def run_skill(self, module: str, skill: str, params: dict[str, Any], *,
                         requested_by: str | None = None) -> dict[str, Any]:

@@ -64,6 +64,12 @@ def modules_down(bodies: dict[str, dict[str, Any]], failure: StepFailure) -> fro
     return frozenset(down)
 
 
+def already_stored(twin: TwinPlant, live: PlantState, workpiece: str) -> bool:
+    """Whether the piece rests in a storage slot already (no way back to plan: a cancel of
+    its order has nothing left to do)."""
+    return plan_return(twin, live, workpiece).kind == "nothing"
+
+
 def _used(history: Iterable[dict[str, Any]], cause: str) -> int:
     return sum(1 for seg in history if seg.get("cause") == cause)
 
