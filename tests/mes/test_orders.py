@@ -304,3 +304,19 @@ def test_modules_are_idle_once_the_order_is_done(tmp_path: Path) -> None:
             seen = await h.mes.mirror.bodies(sync=False)
             assert {m: b["busy"] for m, b in seen.items() if b["busy"]} == {}
     run(go())
+
+
+def test_a_colour_left_loaded_by_an_earlier_order_is_the_products_colour(
+        tmp_path: Path) -> None:
+    """Found by trying wordings: an order that asks for no colour was painted with the red
+    an earlier order had loaded, and its product said no colour at all."""
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            first = await _order(h, "a red coated steel sheet")
+            assert first["state"] == "done", first["reason"]
+            second = await _order(h, "a coated aluminium sheet")
+            assert second["state"] == "done", second["reason"]
+            assert not any(c["functionality"] == "select_color" for c in second["calls"])
+            (product,) = second["summary"]["products"]
+            assert product["feature_params"]["coated"]["color"] == "red"
+    run(go())

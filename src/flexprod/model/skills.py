@@ -254,9 +254,10 @@ def applied_parameters(plant: PlantDescription, events: Iterable[dict[str, Any]]
 
     A feature's parameters are those in force when the call that made it ran: the latest
     value of each of the feature's order parameters among the calls of the visit
-    (consecutive calls at one module) up to that call. So a drilling's depth is not the
-    depth of the milling after it, nor a coat's colour the logo's painted next; the last
-    visit that made a feature wins (rework).
+    (consecutive calls at one module) up to that call, else the module's variable of that
+    name when the call ran (``data.vars`` of its event: the colour left loaded by an earlier
+    order). So a drilling's depth is not the depth of the milling after it, nor a coat's
+    colour the logo's painted next; the last visit that made a feature wins (rework).
     """
     visits: list[tuple[str, list[dict[str, Any]]]] = []
     for ev in events:
@@ -276,10 +277,14 @@ def applied_parameters(plant: PlantDescription, events: Iterable[dict[str, Any]]
             in_force.update((k, v) for k, v in (ev.get("params") or {}).items()
                             if v is not None)
             func = mod.functionality(str(ev.get("functionality")))
+            made_with = (ev.get("data") or {}).get("vars") or {}
             for feature in sorted(call_meaning(mod, func).features if func else ()):
                 names = {p.name for s in mod.skills if feature in s.adds_features
                          for p in order_parameters(mod, s)}
-                out[feature] = {k: v for k, v in in_force.items() if k in names}
+                # a value no call of the visit set is the module's own (a colour loaded
+                # for an earlier order), as the event of the call that made it says
+                out[feature] = {k: v for k, v in {**made_with, **in_force}.items()
+                                if k in names}
     return out
 
 

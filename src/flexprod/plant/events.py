@@ -4,7 +4,7 @@ Records follow docs/architecture.md::
 
     {"seq", "time_s", "module", "component", "kind", "functionality", "params", "workpiece",
      "message", "data": {"added_features", "added_checks", "moved_from", "moved_to",
-     "duration_s", ...}}
+     "duration_s", "vars" (a call that made a feature: the module's variables), ...}}
 
 ``kind`` is ``call`` (succeeded), ``refused`` (parameter/precondition error), ``fault``
 (injected fault) or ``info``. Messages are written from the description (the module's name,

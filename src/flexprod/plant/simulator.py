@@ -798,13 +798,15 @@ class SimulatedPlant:
                   ) -> Event:
         wp = involved[0] if involved else None
         moved = diff.moved.get(wp) if wp else None
-        data = {
+        data: dict[str, Any] = {
             "added_features": diff.added_features.get(wp, []) if wp else [],
             "added_checks": diff.added_checks.get(wp, []) if wp else [],
             "moved_from": moved[0] if moved else None,
             "moved_to": moved[1] if moved else None,
             "duration_s": result.duration_s,
         }
+        if data["added_features"]:  # what it was made with: the colour loaded, the tool
+            data["vars"] = dict(result.state.vars.get(mod.id, {}))
         return self.events.append(
             time_s=end, module=mod.id, kind="call", component=self._component(mod, func),
             functionality=func.name, params=result.params, workpieces=involved,
