@@ -36,6 +36,15 @@ def test_an_empty_task_is_bad_input_not_a_refusal(command: list[str]) -> None:
     assert res.exception is None or isinstance(res.exception, SystemExit)
 
 
+@pytest.mark.parametrize("command", [["plan"], ["run", "--mes", "http://127.0.0.1:9"]])
+def test_no_task_at_all_is_a_usage_error(command: list[str]) -> None:
+    """A new user found ``flexprod plan`` with nothing exit 1, where the README says a missing
+    argument is a usage error (64)."""
+    res = runner.invoke(app, command, input="")
+    assert res.exit_code == 64, _out(res)
+    assert "give a task in words" in _out(res) and "--order FILE" in _out(res)
+
+
 def test_a_long_task_does_not_flood_the_plan_title() -> None:
     task = "produce a steel sheet with a hole " * 300
     res = runner.invoke(app, ["plan", task], env={"COLUMNS": "200"})

@@ -21,6 +21,7 @@ from flexprod.cli.common import (
     clip,
     console,
     fail,
+    missing_task,
     plan_table,
     print_json,
     require_task,
@@ -184,7 +185,7 @@ def plan_command(
 
     order = read_order_file(order_file) if order_file is not None else None
     if order is None:
-        require_task(task or "")
+        require_task(task if task is not None else missing_task())
     text = task or (order.task if order is not None and order.task else "the order")
     try:
         twin, state = _load(plant, aas, control_url, registry)

@@ -40,7 +40,7 @@ from flexprod.text_safety import has_unsafe, strip_control
 
 __all__ = ["EXIT_ERROR", "EXIT_FAILED", "EXIT_OK", "EXIT_REFUSED", "EXIT_USAGE", "TASK_ECHO",
            "NumberedGroup", "SafeConsole", "UsageGroup", "check_hint", "check_mode",
-           "check_time_scale", "clip", "console", "err_console", "fail", "listen",
+           "check_time_scale", "clip", "console", "err_console", "fail", "listen", "missing_task",
            "plan_table", "print_json", "require_task", "serve_app", "short", "task_title",
            "usage_error"]
 
@@ -219,6 +219,12 @@ def print_json(data: Any) -> None:
     """
     sys.stdout.write(json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")
     sys.stdout.flush()
+
+
+def missing_task() -> NoReturn:
+    """Exit 64: neither a task nor ``--order`` was given (a missing argument)."""
+    usage_error('give a task in words (e.g. "produce a steel sheet with a hole") or '
+                "--order FILE")
 
 
 def require_task(task: str) -> str:

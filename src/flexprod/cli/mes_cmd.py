@@ -40,6 +40,7 @@ from flexprod.cli.common import (
     err_console,
     fail,
     listen,
+    missing_task,
     plan_table,
     print_json,
     require_task,
@@ -437,7 +438,7 @@ def register(app: typer.Typer) -> None:
         """Send a task (or an order as JSON) to a running system and follow it to the end."""
         order = read_order_file(order_file) if order_file is not None else None
         if order is None:
-            require_task(task or "")
+            require_task(task if task is not None else missing_task())
         try:
             summary = follow_order(mes, task, workpiece, quiet=json_out, order=order)
         except FlexprodError as exc:
