@@ -38,6 +38,13 @@ from flexprod.twin.view import TwinPlant
     ("an M8 hole in a steel sheet", "parameter", "M8: a thread size"),
     ("one or two drilled steel sheets", "parameter", "one or two: say exactly how many"),
     ("two or three painted plastic sheets", "parameter", "two or three"),
+    # products counted or picked by reference to others
+    ("three drilled steel sheets and two painted ones", "parameter", "'two painted ones'"),
+    ("a steel sheet and an aluminium sheet, both with a hole, 2 of each", "parameter",
+     "'2 of each'"),
+    ("a steel sheet with a hole plus another one painted white", "parameter", "another one"),
+    ("a steel sheet with a hole (two of them)", "parameter", "'two of them'"),
+    ("two steel sheets, one of them painted red", "parameter", "describe each product"),
     # a check the process rules require
     ("drill a hole in a steel sheet and do not test it", "rules", "rule R5"),
     ("drill a hole in a steel sheet without the raw material check", "rules", "rule R3"),
@@ -59,6 +66,8 @@ def test_it_is_refused_with_its_reason(twin: TwinPlant, state: PlantState, task:
     ("a steel sheet rather than aluminium, drilled", "steel", {"drilled": {}}),
     ("a stainless steel sheet with a hole", "steel", {"drilled": {}}),
     ("a steel sheet with a hole, don't forget the quality test", "steel", {"drilled": {}}),
+    ("drill a hole into a steel sheet (the painted ones are in slot B8)", "steel",
+     {"drilled": {}}),
 ])
 def test_it_is_read_as_written(twin: TwinPlant, state: PlantState, task: str, material: str,
                                features: dict[str, dict[str, Any]]) -> None:

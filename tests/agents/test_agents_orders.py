@@ -269,6 +269,11 @@ def test_a_new_module_with_new_parameters_needs_no_code() -> None:
      "1 × aluminium sheet · engraved_pattern (pattern star) · to storage_1"),
     ("drill a hole in a steel sheet and in an aluminium sheet, ship both",
      "1 × steel sheet · drilled · shipped out; 1 × aluminium sheet · drilled · shipped out"),
+    # "both of them" read as two more aluminium sheets, none shipped (a trial of wordings)
+    ("drill a hole in a steel sheet and in an aluminium sheet, ship both of them",
+     "1 × steel sheet · drilled · shipped out; 1 × aluminium sheet · drilled · shipped out"),
+    ("drill two steel sheets and paint all of them red",
+     "2 × steel sheet · drilled · coated red · to storage_1"),
     ("half a dozen aluminium sheets painted blue",
      "6 × aluminium sheet · coated blue · to storage_1"),
     ("steel sheet painted red x2", "2 × steel sheet · coated red · to storage_1"),

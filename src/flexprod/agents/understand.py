@@ -139,6 +139,7 @@ class KeywordReader:
             return self._refuse(text, f"{unknown}: no such workpiece (nor module) in the "
                                 f"plant (in stock: {held})", "stock")
         masked, texts = _mask_texts(masked, plant)
+        masked = _EVERY_OF_THEM.sub(r"\1", masked)  # "ship both of them": "ship both"
         requests = read_products(masked, plant, ids)
         notes = [n for req in requests for n in req.notes]
         try:  # what a product is made of comes before how it looks and what is done to it
@@ -287,6 +288,9 @@ def _unknown_colour(text: str, plant: PlantDescription) -> str | None:
     return None
 
 
+#: "both of them", "all of them", "each of them": every product, as "both" alone says
+_EVERY_OF_THEM = re.compile(r"\b(both|all|each) of (?:them|these|those)\b", re.IGNORECASE)
+
 #: a metric thread size ("M8", "M6x1"): a thread, which is more than a hole of that size
 _THREAD_SIZE = re.compile(r"\bm\d{1,2}(?:x\d+(?:\.\d+)?)?\b")
 
@@ -312,6 +316,29 @@ def _unread_detail(text: str, plant: PlantDescription) -> str | None:
         a, b = tokens[i], tokens[i + 2]
         if tokens[i + 1] == "or" and all(w in NUMBER_WORDS or is_numeral(w) for w in (a, b)):
             return f"{a} or {b}: say exactly how many (or which size)"
+    reference = _product_reference(tokens)
+    if reference is not None:
+        return (f"{reference!r}: the built-in reader does not tell products apart by "
+                "reference; describe each product in full (\"three drilled steel sheets and "
+                "two painted steel sheets\"), or use an LLM backend")
+    return None
+
+
+def _product_reference(tokens: list[str]) -> str | None:
+    """Words that count or pick products by reference to others ("two painted ones",
+    "2 of each", "one of them", "another one"), which the built-in reader would misread."""
+    def number(j: int) -> bool:
+        return 0 <= j < len(tokens) and (tokens[j] in NUMBER_WORDS or is_numeral(tokens[j]))
+
+    for i, tok in enumerate(tokens):
+        nxt = tokens[i + 1] if i + 1 < len(tokens) else ""
+        if tok == "ones" and (number(i - 1) or number(i - 2)):
+            return " ".join(tokens[max(i - 2, 0):i + 1])
+        if tok == "of" and nxt in ("them", "each") and number(i - 1) \
+                and tokens[i - 1] not in ("both", "all", "each"):  # every product: no pick
+            return f"{tokens[i - 1]} of {nxt}"
+        if tok in ("another", "other") and nxt == "one":
+            return f"{tok} one"
     return None
 
 
