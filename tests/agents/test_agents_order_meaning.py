@@ -68,6 +68,11 @@ def test_it_is_refused_with_its_reason(twin: TwinPlant, state: PlantState, task:
     ("a steel sheet with a hole, don't forget the quality test", "steel", {"drilled": {}}),
     ("drill a hole into a steel sheet (the painted ones are in slot B8)", "steel",
      {"drilled": {}}),
+    # the nearest word names the dimension ("wide" was never read: its stem is "wid")
+    ("a steel sheet with a hole 3 mm deep and 6 mm wide", "steel",
+     {"drilled": {"depth_mm": 3, "diameter_mm": 6}}),
+    ("a hole 5 mm across and 2 mm deep in a steel sheet", "steel",
+     {"drilled": {"diameter_mm": 5, "depth_mm": 2}}),
 ])
 def test_it_is_read_as_written(twin: TwinPlant, state: PlantState, task: str, material: str,
                                features: dict[str, dict[str, Any]]) -> None:

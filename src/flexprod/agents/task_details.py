@@ -46,7 +46,7 @@ class Measure:
     unit: str
     dimension: str
     factor: float  # to the dimension's base unit (mm, s, 1/min, %)
-    near: tuple[str, ...]  # stems of the words around it ("diamet", "deep")
+    near: tuple[str, ...]  # stems of the words around it, nearest first ("deep", "diamet")
 
 
 
@@ -102,7 +102,10 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
                 is_numeral(tok) or nxt not in ("in", "m", "s", "h")) and not (
                 nxt == "in" and i + 2 < len(tokens) and tokens[i + 2] in DETERMINERS):
             dim, factor = UNITS[nxt]
-            near = tuple(stems[j] for j in [*range(max(0, i - 3), i), *range(i + 2, i + 5)]
+            # nearest first, the words after the unit before those before the number: in
+            # "3 mm deep and 6 mm wide", 6 mm is wide, not deep
+            near = tuple(stems[j] for j in [*range(i + 2, i + 5),
+                                            *reversed(range(max(0, i - 3), i))]
                          if j < len(tokens) and tokens[j] not in PUNCT)
             value = number_value(tok)
             if value is None or value <= 0 and tok.startswith("0/"):

@@ -64,8 +64,13 @@ __all__ = ["KeywordReader", "OrderReader", "Understanding", "understand", "under
 _ID_SHAPE = re.compile(r"(?<![A-Za-z0-9_-])" + IDENTIFIER + r"(?![A-Za-z0-9_-])", re.IGNORECASE)
 #: words that name a dimension of a parameter ("5 mm deep" is a depth)
 _DIMENSION_WORDS = {"deep": "depth", "wide": "width", "thick": "thick", "long": "length",
-                    "high": "height", "tall": "height", "across": "diamet", "fast": "speed",
+                    "high": "height", "tall": "height", "across": "diameter", "fast": "speed",
                     "strong": "power", "dry": "dry", "drying": "dry"}
+#: the same by the stems a measure's neighbours are given in ("wide" is ``wid``), each with
+#: the stems of the parameter names it may mean (a hole's width is its diameter)
+_DIMENSION_STEMS: dict[str, set[str]] = {
+    stem(word): {stem(name)} | ({stem("diameter")} if name == "width" else set())
+    for word, name in _DIMENSION_WORDS.items()}
 
 
 @dataclass
@@ -558,10 +563,14 @@ def _measure_param(mod: ModuleSpec, skill: SkillSpec, m: Measure) -> tuple[str, 
     if not pars:
         raise OrderError(f"{m.value:g} {m.unit}: the {mod.name} takes no {m.dimension}",
                          kind="parameter")
-    hints = {_DIMENSION_WORDS.get(w, w) for w in m.near}
-    named = [p for p in pars if _param_words(p) & hints and not (
-        _param_words(p) & hints <= {stem(w) for w in _COMMON_NOUNS})]
-    par = named[0] if named else pars[0]
+    common = {stem(w) for w in _COMMON_NOUNS}
+    par = pars[0]
+    for word in m.near:  # the nearest word that names one of the parameters
+        hints = _DIMENSION_STEMS.get(word, {word}) - common
+        named = [p for p in pars if _param_words(p) & hints]
+        if named:
+            par = named[0]
+            break
     factor = unit_of(par.unit)[1]  # type: ignore[index]
     value = round(m.value * m.factor / factor, 6)
     if float(value).is_integer():  # "8 mm" is 8, not 8.0
