@@ -38,6 +38,9 @@ from flexprod.twin.view import TwinPlant
     ("an M8 hole in a steel sheet", "parameter", "M8: a thread size"),
     ("one or two drilled steel sheets", "parameter", "one or two: say exactly how many"),
     ("two or three painted plastic sheets", "parameter", "two or three"),
+    # a material grade, read as a quantity before
+    ("a stainless steel 316 sheet with a hole", "parameter", "steel 316: a material grade"),
+    ("a sheet made of aluminum alloy 6061 with a hole", "parameter", "alloy 6061"),
     # products counted or picked by reference to others
     ("three drilled steel sheets and two painted ones", "parameter", "'two painted ones'"),
     ("a steel sheet and an aluminium sheet, both with a hole, 2 of each", "parameter",

@@ -36,6 +36,7 @@ from flexprod.agents.wording import (
     SHADE_WORDS,
     SOLID_SHAPES,
     STOPWORDS,
+    UNITS,
     URL_PATTERN,
     foreign_language,
     is_numeral,
@@ -321,11 +322,28 @@ def _unread_detail(text: str, plant: PlantDescription) -> str | None:
         a, b = tokens[i], tokens[i + 2]
         if tokens[i + 1] == "or" and all(w in NUMBER_WORDS or is_numeral(w) for w in (a, b)):
             return f"{a} or {b}: say exactly how many (or which size)"
+    grade = _material_grade(tokens, plant)
+    if grade is not None:
+        return (f"{grade}: a material grade; this plant knows its materials by name only "
+                f"({', '.join(plant.material_names)}): order without the grade")
     reference = _product_reference(tokens)
     if reference is not None:
         return (f"{reference!r}: the built-in reader does not tell products apart by "
                 "reference; describe each product in full (\"three drilled steel sheets and "
                 "two painted steel sheets\"), or use an LLM backend")
+    return None
+
+
+def _material_grade(tokens: list[str], plant: PlantDescription) -> str | None:
+    """A number right after a material word ("stainless steel 316", "aluminium alloy 6061"),
+    which would be read as a quantity or a number without a unit."""
+    shapes = {stem(s) for s in plant.shapes}
+    words = {w for m in plant.materials for name in [m.name, *m.synonyms]
+             for w in tokenize(name) if stem(w) not in shapes} | {"alloy", "grade"}
+    for i in range(len(tokens) - 1):
+        nxt = tokens[i + 2] if i + 2 < len(tokens) else ""
+        if tokens[i] in words and is_numeral(tokens[i + 1]) and nxt not in UNITS:
+            return f"{tokens[i]} {tokens[i + 1]}"
     return None
 
 
