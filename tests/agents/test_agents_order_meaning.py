@@ -71,6 +71,9 @@ def test_it_is_refused_with_its_reason(twin: TwinPlant, state: PlantState, task:
     ("a steel sheet with a hole, don't forget the quality test", "steel", {"drilled": {}}),
     ("drill a hole into a steel sheet (the painted ones are in slot B8)", "steel",
      {"drilled": {}}),
+    # a quoted text is the pattern, never a thread size or a choice of counts
+    ('engrave the text "M8 OR M10" into a wood sheet', "wood",
+     {"engraved_pattern": {"pattern": "M8 OR M10"}}),
     # the nearest word names the dimension ("wide" was never read: its stem is "wid")
     ("a steel sheet with a hole 3 mm deep and 6 mm wide", "steel",
      {"drilled": {"depth_mm": 3, "diameter_mm": 6}}),

@@ -161,7 +161,7 @@ class KeywordReader:
         colour = _unknown_colour(text, plant)
         if colour is not None:
             return self._refuse(text, colour, "parameter", notes)
-        unread = _unread_detail(text, plant)
+        unread = _unread_detail(masked, plant)  # stock ids and quoted texts taken out
         if unread is not None:
             return self._refuse(text, unread, "parameter", notes)
         rule = next((r for req in requests if (r := _rule_left_out(req, plant))), None)
