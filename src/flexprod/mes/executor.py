@@ -424,8 +424,8 @@ class Mes:
         last = max((s["idx"] for s in steps if s["state"] != "pending"), default=-1)
         failure = StepFailure("recovery requested", "refused")
         action = "rework" if finish else "return_to_storage"
-        if not finish and await self._stored_already(order_id, last):
-            wp = self._step_workpiece(order_id, max(last, 0))
+        wp = await self._stored_piece(order_id, last) if not finish else None
+        if wp is not None:
             where = await self._snapshot(order_id)
             self._finish(order_id, "cancelled", f"cancelled; {wp} is in storage ({where})")
             await self.locks.leave(order_id)
@@ -443,15 +443,16 @@ class Mes:
             return
         await self._run_order(order_id)
 
-    async def _stored_already(self, order_id: int, idx: int) -> bool:
-        """Whether the workpiece of the order's step ``idx`` rests in storage (a cancel of
-        a held order then has nothing to bring back); False if the plant cannot be read
-        (the recovery then says so)."""
+    async def _stored_piece(self, order_id: int, idx: int) -> str | None:
+        """The workpiece of the order's step ``idx`` if it rests in storage (a cancel of a
+        held order then has nothing to bring back); None if not, or if the plant cannot be
+        read (the recovery then says so)."""
         wp = self._step_workpiece(order_id, max(idx, 0))
         try:
-            return wp is not None and already_stored(self.twin, await self.mirror.state(), wp)
+            stored = wp is not None and already_stored(self.twin, await self.mirror.state(), wp)
         except FlexprodError:
-            return False
+            return None
+        return wp if stored else None
 
     async def run_skill(self, module: str, skill: str, params: dict[str, Any], *,
                         requested_by: str | None = None) -> dict[str, Any]:
