@@ -87,3 +87,34 @@ def test_on_its_own_it_starts_the_system_and_runs_an_order(tmp_path: Path) -> No
     assert done["state"] == "done", done
     log = (tmp_path / "stderr.txt").read_text()
     assert "MES http://127.0.0.1:" in log and "approve" in log
+
+
+def test_a_host_that_goes_away_ends_the_session_quietly() -> None:
+    """A host that quits or is killed closes the pipes: the server printed a 60-line
+    exception group (BrokenPipeError in the SDK's writer) and exited 1."""
+    import subprocess
+    import sys
+
+    from flexprod.stack import free_port
+
+    server = subprocess.Popen(
+        [sys.executable, "-m", "flexprod", "mcp", "--mes", f"http://127.0.0.1:{free_port()}"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert server.stdin is not None and server.stdout is not None
+    hello = {"jsonrpc": "2.0", "id": 1, "method": "initialize", "params": {
+        "protocolVersion": "2025-06-18", "capabilities": {},
+        "clientInfo": {"name": "a host", "version": "1"}}}
+    server.stdin.write((json.dumps(hello) + "\n").encode())
+    server.stdin.flush()
+    assert json.loads(server.stdout.readline())["id"] == 1
+    server.stdout.close()  # the host is gone: the answer to its next request has nowhere to go
+    for message in ({"jsonrpc": "2.0", "method": "notifications/initialized"},
+                    {"jsonrpc": "2.0", "id": 2, "method": "tools/list"}):
+        server.stdin.write((json.dumps(message) + "\n").encode())
+    server.stdin.flush()
+    anyio.run(anyio.sleep, 1.0)
+    server.stdin.close()
+    assert server.wait(timeout=30) == 0
+    err = server.stderr.read().decode() if server.stderr else ""
+    assert "Traceback" not in err and "BrokenPipe" not in err, err[-2000:]
+    assert "the host closed the connection" in err

@@ -80,6 +80,16 @@ def _audit_to_stderr() -> None:
     log.propagate = False
 
 
+def _host_gone() -> None:
+    """The host closed its end of stdio (it quit or was killed): the session is over, which
+    is no error. stdout goes to /dev/null so the interpreter's last flush is quiet too."""
+    import os
+    import sys
+
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    _say("flexprod MCP: the host closed the connection")
+
+
 def _serve(link: MesLink, approval: Literal["auto", "manual"], audit: Path | None,
            http: bool, host: str, port: int, access: ServiceAccess | None) -> None:
     import anyio
@@ -91,7 +101,10 @@ def _serve(link: MesLink, approval: Literal["auto", "manual"], audit: Path | Non
     server = create_mcp_server(link, approval=approval, audit=Audit(audit))
     _audit_to_stderr()
     if not http:
-        anyio.run(server.run_stdio_async)
+        try:
+            anyio.run(server.run_stdio_async)
+        except* (BrokenPipeError, ConnectionResetError):
+            _host_gone()
         return
     assert access is not None
     sock = listen(host, port, "MCP server")
