@@ -79,6 +79,13 @@ def test_it_is_refused_with_its_reason(twin: TwinPlant, state: PlantState, task:
      {"drilled": {"depth_mm": 3, "diameter_mm": 6}}),
     ("a hole 5 mm across and 2 mm deep in a steel sheet", "steel",
      {"drilled": {"diameter_mm": 5, "depth_mm": 2}}),
+    # the diameter sign as a drawing writes it: without a unit, millimetres ("Ø8 hole" was
+    # eight holes, refused as a feature made eight times)
+    ("Ø8 hole in a steel sheet", "steel", {"drilled": {"diameter_mm": 8}}),
+    ("a steel sheet, hole Ø8,5", "steel", {"drilled": {"diameter_mm": 8.5}}),
+    ("a steel sheet with a \u2300 6.5 mm hole", "steel", {"drilled": {"diameter_mm": 6.5}}),
+    ("drill a Ø0.25in hole into an aluminium sheet", "aluminium",
+     {"drilled": {"diameter_mm": 6.35}}),
 ])
 def test_it_is_read_as_written(twin: TwinPlant, state: PlantState, task: str, material: str,
                                features: dict[str, dict[str, Any]]) -> None:

@@ -61,6 +61,9 @@ _TOKEN = re.compile(_WORD_START + IDENTIFIER + "|" + _SIGN + r"\d+/\d+|" + _SIGN
 PUNCT = frozenset(".,;:!?()")
 _TIMES_COUNT = re.compile(r"\bx(\d+)\b")
 _INCH_MARK = re.compile(r"(\d)\s*(?:\"|''|″|”)")
+#: the diameter sign, as drawings write a hole or a bore: "Ø8", "⌀ 6.5 mm" (lower-cased Ø)
+_DIAMETER_SIGN = re.compile(
+    r"[ø⌀∅]\s*(\d+(?:[.,]\d+)?)(\s*(?:mm|cm|um|in|inch|inches|millimet\w*|centimet\w*)\b)?")
 _DECIMAL_COMMA = re.compile(r"(\d),(\d+)(?=\s*(?:mm|cm|m|um|in|inch|inches|s|min|%)\b)")
 
 #: words that negate what follows them within a clause
@@ -196,8 +199,15 @@ def tokenize(text: str) -> list[str]:
     low = _INCH_MARK.sub(r"\1 inch ", low)  # 1/2" is half an inch
     low = low.replace("&", " and ").replace("+", " and ")
     low = _TIMES_COUNT.sub(r"x \1", low)  # "x2" is "x 2"
+    low = _DIAMETER_SIGN.sub(_diameter, low)
     low = _DECIMAL_COMMA.sub(r"\1.\2", low)  # 8,5 mm is 8.5 mm
     return _TOKEN.findall(low)
+
+
+def _diameter(m: re.Match[str]) -> str:
+    """"Ø8" is a diameter of 8 mm: a drawing's sizes without a unit are millimetres
+    (ISO 129-1); a unit written after it stays."""
+    return f" diameter {m.group(1)} {(m.group(2) or 'mm').strip()} "
 
 
 def phrase(text: str) -> tuple[str, ...]:
