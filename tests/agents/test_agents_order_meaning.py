@@ -94,3 +94,58 @@ def test_it_is_read_as_written(twin: TwinPlant, state: PlantState, task: str, ma
     (product,) = got.order.products
     assert product.material == material
     assert product.features == features
+
+
+def _products(order: Any) -> list[tuple[int, str, dict[str, dict[str, Any]]]]:
+    return [(p.quantity, p.material, p.features) for p in order.products]
+
+
+RED = {"coated": {"color": "red"}}
+BLUE = {"coated": {"color": "blue"}}
+
+
+@pytest.mark.parametrize(("task", "products"), [
+    # a count shared out over its parts: one product each (refused before: two values for
+    # one colour, or "one of them" as a reference)
+    ("produce two aluminium sheets, one painted red and one painted blue",
+     [(1, "aluminium", RED), (1, "aluminium", BLUE)]),
+    ("two steel sheets with a hole: one red, the other blue",
+     [(1, "steel", {"drilled": {}, **RED}), (1, "steel", {"drilled": {}, **BLUE})]),
+    ("five steel sheets, two painted red, the rest blue",
+     [(2, "steel", RED), (3, "steel", BLUE)]),
+    ("I need 4 wood sheets: 3 with a hole and 1 painted yellow",
+     [(3, "wood", {"drilled": {}}), (1, "wood", {"coated": {"color": "yellow"}})]),
+    ("2 drilled steel sheets (one red, one blue)",
+     [(1, "steel", {"drilled": {}, **RED}), (1, "steel", {"drilled": {}, **BLUE})]),
+    ("two steel sheets, one painted red and one painted blue, both with a hole",
+     [(1, "steel", {**RED, "drilled": {}}), (1, "steel", {**BLUE, "drilled": {}})]),
+    ("produce two steel sheets, one of them red and the other one blue",
+     [(1, "steel", RED), (1, "steel", BLUE)]),
+    ("two sheets of steel, one red and one blue", [(1, "steel", RED), (1, "steel", BLUE)]),
+    # listed values before one product
+    ("make a red and a blue painted steel sheet", [(1, "steel", RED), (1, "steel", BLUE)]),
+    ("a steel and an aluminium sheet with a hole",
+     [(1, "steel", {"drilled": {}}), (1, "aluminium", {"drilled": {}})]),
+])
+def test_a_count_shared_out_is_one_product_per_part(twin: TwinPlant, state: PlantState,
+                                                    task: str, products: list[Any]) -> None:
+    got = understand(task, twin, state)
+    assert got.order is not None, got.reason
+    assert _products(got.order) == products
+    assert any("shared out" in n for n in got.notes)
+
+
+@pytest.mark.parametrize(("task", "says"), [
+    # the parts do not add up to the count: which one is the third?
+    ("three steel sheets, one red and one blue", "two values for color"),
+    # the count is of holes, not of products: one sheet, and two holes it cannot have
+    ("two holes in a steel sheet, one 5 mm and one 8 mm", "once per workpiece"),
+    # a list of colours before a feature: one sheet with two logos, not two sheets
+    ("a red and a blue logo on a steel sheet", "two values for color"),
+    ("3 steel sheets with a hole, paint one of them green", "one of them"),
+])
+def test_a_share_the_reader_is_not_sure_of_stays_refused(twin: TwinPlant, state: PlantState,
+                                                         task: str, says: str) -> None:
+    got = understand(task, twin, state)
+    assert got.order is None
+    assert says in (got.reason or "")

@@ -27,6 +27,7 @@ from typing import Protocol
 from pydantic import ValidationError
 
 from flexprod.agents.planner import best_target, stock
+from flexprod.agents.shared_out import spelled_out
 from flexprod.agents.task import Measure, TaskRequest, read_products
 from flexprod.agents.wording import (
     GENERIC_COLOURS,
@@ -146,8 +147,12 @@ class KeywordReader:
                                 f"plant (in stock: {held})", "stock")
         masked, texts = _mask_texts(masked, plant)
         masked = _EVERY_OF_THEM.sub(r"\1", masked)  # "ship both of them": "ship both"
+        spelled = spelled_out(masked, plant)  # "two sheets, one red and one blue"
+        masked = spelled or masked
         requests = read_products(masked, plant, ids)
         notes = [n for req in requests for n in req.notes]
+        if spelled is not None:
+            notes.insert(0, "read a count shared out over its parts as one product each")
         try:  # what a product is made of comes before how it looks and what is done to it
             for req in requests:
                 _material(req, plant, state)
