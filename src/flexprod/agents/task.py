@@ -75,6 +75,8 @@ from flexprod.agents.task_details import (
     share_features,
 )
 from flexprod.agents.wording import (
+    CHECK_WORDS,
+    COMMON_OPERATIONS,
     DETERMINERS,
     GENERIC_MATERIALS,
     GENERIC_OPERATIONS,
@@ -230,8 +232,24 @@ class _Vocabulary:
             for w in par.name.split("_") if len(w) > 2}
         self.module_stems = {stem(w) for m in plant.modules
                              for w in _words(m.name)[:1] + [m.kind, m.id]}
-        self.operations = [p for p in dict.fromkeys(phrase(o) for o in GENERIC_OPERATIONS)
-                           if p not in self.phrases and p not in self.weak]
+        self.operations = self._unknown_operations()
+        #: stems of the general words for checking where the plant has checks ("do not
+        #: inspect it" leaves them out)
+        self.check_stems = {stem(w) for w in CHECK_WORDS} if self._check_skills() else set()
+
+    def _unknown_operations(self) -> list[tuple[str, ...]]:
+        """Operations the plant lacks: the generic ones no plant has under their name, and
+        the common families the twin has no word of ("paint" where nothing coats)."""
+        generic = [p for p in (phrase(o) for o in GENERIC_OPERATIONS)
+                   if p not in self.phrases and p not in self.weak]
+        stop = {stem(w) for w in STOPWORDS}
+        families = [*COMMON_OPERATIONS, *([] if self._check_skills() else [CHECK_WORDS])]
+        absent = [p for family in families for p in (phrase(o) for o in family)
+                  if not any((set(phrase(o)) - stop) & self.known_stems for o in family)]
+        return list(dict.fromkeys([*generic, *absent]))
+
+    def _check_skills(self) -> list[str]:
+        return [sid for sid, (_, s) in self.skills.items() if s.kind == "check"]
 
     @staticmethod
     def _add(table: dict[tuple[str, ...], list[tuple[str, str]]], key: tuple[str, ...],
@@ -306,6 +324,11 @@ class _Vocabulary:
                     continue
                 taken.update(range(s, e))
                 out.append((Occurrence(s, e, key, negated(tokens, s)), table[key]))
+        for i, st in enumerate(stems):  # "do not inspect it": every check left out
+            if st in self.check_stems and i not in taken and negated(tokens, i):
+                out.append((Occurrence(i, i + 1, (st,), True),
+                            [("skill", sid) for sid in self._check_skills()]))
+                taken.add(i)
         out.sort(key=lambda x: x[0].start)
         starts = {occ.start for occ, _ in out}
         ends = {occ.end for occ, _ in out if any(k == "skill" for k, _ in _)}

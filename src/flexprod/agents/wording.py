@@ -19,6 +19,8 @@ __all__ = [
     "DETERMINERS",
     "GENERIC_COLOURS",
     "GENERIC_MATERIALS",
+    "CHECK_WORDS",
+    "COMMON_OPERATIONS",
     "GENERIC_OPERATIONS",
     "GENERIC_SHAPES",
     "IDENTIFIER",
@@ -171,6 +173,26 @@ GENERIC_OPERATIONS: tuple[str, ...] = (
     "reamed", "reaming", "knurl", "knurled", "knurling", "bevel", "bevelled", "beveled",
     "threaded", "tapped hole",
 )
+#: what many plants do, in the words customers use, one family per line: asked of a plant
+#: whose twin has no word of the family, it is an operation the plant lacks (refused, never
+#: dropped); a family the twin has a word of is the twin's to read
+COMMON_OPERATIONS: tuple[tuple[str, ...], ...] = (
+    ("paint", "painted", "painting", "coat", "coated", "coating", "lacquer", "lacquered",
+     "varnish", "varnished", "spray", "sprayed"),
+    ("polish", "polished", "polishing", "buff", "buffed"),
+    ("engrave", "engraved", "engraving", "etch", "etched", "laser", "lasered"),
+    ("print", "printed", "printing", "stamp", "stamped", "emboss", "embossed"),
+    ("mill", "milled", "milling", "cut", "saw", "sawn"),
+    ("drill", "drilled", "drilling", "hole", "holes", "bore", "bored", "boring", "punch",
+     "punched"),
+    ("grind", "grinding", "sand", "sanded", "sanding"),
+    ("test", "tested", "testing", "quality test", "quality check", "quality control"),
+    ("ship", "shipped", "shipping", "dispatch", "dispatched", "deliver", "delivered",
+     "to the customer"),
+)
+#: words for checking in general: asked of a plant without any check, refused; ruled out
+#: ("do not inspect it") where the plant's rules require a check, refused as a rule left out
+CHECK_WORDS: tuple[str, ...] = ("inspect", "inspected", "inspection", "inspecting")
 
 
 def stem(word: str) -> str:

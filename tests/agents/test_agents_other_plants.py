@@ -1,0 +1,65 @@
+"""Tasks on plants that are not the reference (tests/plants/: a lathe and grinder works with
+two racks and two AGVs, no painting, laser or shipping; the same without quality checks),
+found by a researcher's trial: what such a plant cannot do was dropped and the order ended
+done ("bore a brass disc and paint it red" made a bored disc). Now it is refused."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from flexprod.agents.understand import understand
+from flexprod.model import PlantDescription, load_description
+from flexprod.model.semantics import initial_state
+from flexprod.twin.view import twin_from_description
+
+PLANTS = Path(__file__).resolve().parents[1] / "plants"
+
+
+def _read(plant: PlantDescription, task: str) -> tuple[str | None, str | None, list[str]]:
+    """(refusal kind, reason, features of the first product)."""
+    got = understand(task, twin_from_description(plant, "http://127.0.0.1:5010"),
+                     initial_state(plant))
+    if got.order is None:
+        return got.kind, got.reason, []
+    return None, None, sorted(got.order.products[0].features)
+
+
+@pytest.fixture(scope="module")
+def metalworks() -> PlantDescription:
+    return load_description(PLANTS / "metalworks.yaml")
+
+
+@pytest.fixture(scope="module")
+def no_checks() -> PlantDescription:
+    return load_description(PLANTS / "mini_noqc.yaml")
+
+
+@pytest.mark.parametrize(("task", "word"), [
+    ("bore a brass disc and paint it red", "paint"),
+    ("bore a brass disc and coat it blue", "coat"),
+    ("bore a brass disc and polish it", "polish"),
+    ("bore a brass disc with an engraved logo", "engraved"),
+    ("drill a brass disc and mill a pocket", "mill"),
+    ("face a copper rod and ship it to the customer", "ship"),
+    ("bore a brass disc and send it to the customer", "to the customer"),
+])
+def test_what_the_plant_cannot_do_is_refused(metalworks: PlantDescription, task: str,
+                                             word: str) -> None:
+    kind, reason, _ = _read(metalworks, task)
+    assert kind == "operation", reason
+    assert repr(word) in (reason or "")
+
+
+@pytest.mark.parametrize("task", ["bore a brass disc and test its quality",
+                                  "bore a brass disc, inspected"])
+def test_a_check_asked_of_a_plant_without_checks_is_refused(no_checks: PlantDescription,
+                                                            task: str) -> None:
+    kind, reason, _ = _read(no_checks, task)
+    assert kind == "operation", reason
+
+
+def test_what_it_can_do_is_still_read(metalworks: PlantDescription) -> None:
+    assert _read(metalworks, "bore a brass disc, do not paint it") == (None, None, ["bored"])
+    assert _read(metalworks, "bore a brass disc and inspect it") == (None, None, ["bored"])
