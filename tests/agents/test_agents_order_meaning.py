@@ -15,6 +15,9 @@ from flexprod.twin.view import TwinPlant
 
 
 @pytest.mark.parametrize(("task", "kind", "says"), [
+    # a check left out in general words that a rule requires (it was ignored)
+    ("drill a steel sheet; do not inspect it", "rules", "leaves out 'inspect'"),
+    ("drill a steel sheet without inspection", "rules", "leaves out 'inspection'"),
     # a material the words rule out
     ("a drilled sheet, not steel", "material", "rules out steel"),
     ("a drilled sheet that is not made of steel", "material", "rules out steel"),
