@@ -63,3 +63,25 @@ def test_a_check_asked_of_a_plant_without_checks_is_refused(no_checks: PlantDesc
 def test_what_it_can_do_is_still_read(metalworks: PlantDescription) -> None:
     assert _read(metalworks, "bore a brass disc, do not paint it") == (None, None, ["bored"])
     assert _read(metalworks, "bore a brass disc and inspect it") == (None, None, ["bored"])
+
+
+def _destination(plant: PlantDescription, task: str) -> str | None:
+    got = understand(task, twin_from_description(plant, "http://127.0.0.1:5010"),
+                     initial_state(plant))
+    assert got.order is not None, got.reason
+    return got.order.products[0].destination
+
+
+@pytest.mark.parametrize(("task", "destination"), [
+    # the plant's own word for a slot (its store call's parameter is "bay")
+    ("bore a brass disc and store it in bay F2", "rack_done/F2"),
+    # a storage module named by its name or id (the piece went to the first rack)
+    ("bore a titanium rod and store it in the finished goods rack", "rack_done"),
+    ("bore a titanium rod and put it into rack_done", "rack_done"),
+    ("take a brass disc from the raw material rack, bore it and store it in the finished "
+     "goods rack", "rack_done"),
+    ("bore a titanium rod and keep it in the raw material rack", "rack_raw"),
+])
+def test_a_destination_named_as_the_plant_names_it_is_honoured(
+        metalworks: PlantDescription, task: str, destination: str) -> None:
+    assert _destination(metalworks, task) == destination

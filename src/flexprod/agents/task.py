@@ -170,6 +170,7 @@ class TaskRequest:
     workpiece: str | None = None
     #: a slot of a storage module to put the product into
     slot: tuple[str, str] | None = None
+    store_module: str | None = None  # a storage module named as the destination
     #: details the reader found but could not place: (refusal kind, reason)
     problems: list[tuple[str, str]] = field(default_factory=list)
     #: "ship both", "send them all": the shipping is for every product of the task

@@ -26,10 +26,11 @@ from flexprod.agents.wording import (
     unit_of,
 )
 from flexprod.model.order import quantity_problem
-from flexprod.model.skills import order_parameters, storage_modules
+from flexprod.model.skills import destination_parameter, order_parameters, storage_modules
 
 if TYPE_CHECKING:
     from flexprod.agents.task import Occurrence, TaskRequest, _Vocabulary
+    from flexprod.model.description import PlantDescription
 
 __all__ = ["EVERY_WORDS", "Details", "Measure", "count_noun", "find_details", "place_details",
            "product_segments", "share_features", "takes_dimension", "vague_count"]
@@ -84,6 +85,7 @@ class Details:
     measures: list[Measure] = field(default_factory=list)
     numbers: list[int] = field(default_factory=list)  # number tokens not yet placed
     slots: list[tuple[int, str, str]] = field(default_factory=list)  # pos, module, slot
+    stores: list[tuple[int, str]] = field(default_factory=list)  # pos, storage module
     bad_slots: list[tuple[int, str]] = field(default_factory=list)
     ids: list[tuple[int, str]] = field(default_factory=list)
 
@@ -93,6 +95,8 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
     stems = [stem(t) if t not in PUNCT else t for t in tokens]
     places = {p.name.lower(): (m.id, p.name) for m in storage_modules(vocab.plant)
               for p in m.places[1:]}
+    slot_words = _SLOT_WORDS | _slot_parameter_words(vocab.plant)
+    out.stores = _stores_named(tokens, stems, vocab.plant)
     for i, tok in enumerate(tokens):
         nxt = tokens[i + 1] if i + 1 < len(tokens) else None
         if tok.startswith(_PLACEHOLDER) and tok in workpieces:
@@ -119,7 +123,7 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
                 name = vocab.count_words[stem(nxt)]
                 out.measures.append(Measure(i, value, nxt, f"param:{name}", 1.0, ()))
                 out.reserved.update((i, i + 1))
-        elif tok in _SLOT_WORDS and nxt is not None:
+        elif tok in slot_words and nxt is not None:
             if nxt in places:
                 out.slots.append((i, *places[nxt]))
                 out.reserved.update((i, i + 1))
@@ -152,6 +156,41 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
                 i + 2 >= len(tokens) or number_value(tokens[i + 2]) is None) and any(
                 k == "skill" for k, _ in vocab.phrases.get((stems[i],), [])):
             out.reserved.add(i)  # "the laser is broken": a statement about a module
+    return out
+
+
+def _slot_parameter_words(plant: PlantDescription) -> set[str]:
+    """The plant's own word for a slot: the name of its store calls' slot parameter
+    ("store it in bay F2")."""
+    words = set()
+    for mod in storage_modules(plant):
+        for skill in mod.skills:
+            par = destination_parameter(mod, skill)
+            if par is not None:
+                words |= {w for w in par.name.lower().split("_") if len(w) > 2}
+    return words
+
+
+def _stores_named(tokens: list[str], stems: list[str], plant: PlantDescription
+                  ) -> list[tuple[int, str]]:
+    """Storage modules named as where a product goes, by id or name, after "in", "into",
+    "to" or "at" ("store it in the finished goods rack"; "from the raw rack" is a source)."""
+    stores = storage_modules(plant)
+    if len(stores) < 2:
+        return []  # one storage: every product goes there anyway
+    out = []
+    for i in range(len(tokens)):
+        j = i - 1
+        while j >= 0 and tokens[j] in DETERMINERS:
+            j -= 1
+        if j < 0 or tokens[j] not in ("in", "into", "to", "at", "inside"):
+            continue
+        for mod in stores:
+            for words in (mod.id, mod.name):  # "rack_done" is read as "rack done"
+                name = tuple(stem(w) for w in re.findall(r"[a-z0-9]+", words.lower()))
+                if name and tuple(stems[i:i + len(name)]) == name:
+                    out.append((i, mod.id))
+                    break
     return out
 
 
@@ -237,6 +276,9 @@ def place_details(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
     for pos, module, slot in details.slots:
         if lo <= pos < hi and ignored(pos) is None:
             req.slot = (module, slot)
+    for pos, module in details.stores:
+        if lo <= pos < hi and ignored(pos) is None and req.slot is None:
+            req.store_module = module
     for pos, name in details.bad_slots:
         if lo <= pos < hi:
             slots = ", ".join(p.name for m in storage_modules(vocab.plant) for p in m.places[1:])

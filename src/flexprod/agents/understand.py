@@ -473,7 +473,7 @@ def _product(req: TaskRequest, plant: PlantDescription, state: PlantState) -> Pr
                          f"({has}); say what is to be done again (for example \"polish it "
                          "again\")", kind="nothing")
     destination = OUTSIDE if req.ship else (f"{req.slot[0]}/{req.slot[1]}" if req.slot
-                                            else None)
+                                            else req.store_module)
     shape = _stock_shape(req, plant, state, material)
     return ProductOrder(quantity=req.quantity, material=material, shape=shape,
                         workpiece=req.workpiece, returned=req.returned, features=features,
