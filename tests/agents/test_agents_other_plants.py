@@ -85,3 +85,27 @@ def _destination(plant: PlantDescription, task: str) -> str | None:
 def test_a_destination_named_as_the_plant_names_it_is_honoured(
         metalworks: PlantDescription, task: str, destination: str) -> None:
     assert _destination(metalworks, task) == destination
+
+
+@pytest.fixture(scope="module")
+def woodshop() -> PlantDescription:
+    return load_description(PLANTS / "woodshop.yaml")
+
+
+@pytest.mark.parametrize("task", ["coat an oak board with walnut stain",
+                                  "coat an oak board walnut_stain"])
+def test_a_value_of_two_words_is_read_as_written(woodshop: PlantDescription, task: str) -> None:
+    got = understand(task, twin_from_description(woodshop, "http://127.0.0.1:5010"),
+                     initial_state(woodshop))
+    assert got.order is not None, got.reason
+    assert got.order.products[0].features == {"coated": {"color": "walnut_stain"}}
+
+
+def test_a_value_the_plant_does_not_offer_is_refused(woodshop: PlantDescription,
+                                                     metalworks: PlantDescription) -> None:
+    # the default colour was applied ("walnut"); "extra fine" was read as fine
+    kind, reason, _ = _read(woodshop, "paint an oak board walnut")
+    assert kind == "parameter" and "'walnut_stain'" in (reason or "")
+    kind, reason, _ = _read(metalworks, "grind a brass disc with extra fine grit")
+    assert kind == "parameter" and "extra fine" in (reason or "")
+    assert _read(metalworks, "grind a brass disc with fine grit") == (None, None, ["ground"])

@@ -223,6 +223,7 @@ class _Vocabulary:
             self._add(self.phrases, phrase(shape), ("shape", shape))
         self.weak = self._weak_words()
         self.values = self._value_words()
+        self.value_phrases = self._value_phrases()
         self.known_stems = {s for p in [*self.phrases, *self.weak] for s in p}
         self.returned_skills = _returned_skill_ids(plant)
         #: stems of the names of numeric parameters without a unit ("passes") -> the name
@@ -307,6 +308,20 @@ class _Vocabulary:
                                 ids.append(skill.id)
         return values
 
+    def _value_phrases(self) -> dict[tuple[str, ...], tuple[str, list[str]]]:
+        """Enum values of more than one word ("walnut_stain", "extra fine") → (the value,
+        skill ids): read as a phrase, "walnut stain" as written."""
+        phrases: dict[tuple[str, ...], tuple[str, list[str]]] = {}
+        for mod, skill in self._process_skills():
+            for par in order_parameters(mod, skill):
+                for v in par.enum or []:
+                    key = phrase(str(v))
+                    if len(key) > 1:
+                        ids = phrases.setdefault(key, (str(v), []))[1]
+                        if skill.id not in ids:
+                            ids.append(skill.id)
+        return phrases
+
     def occurrences(self, tokens: list[str], reserved: set[int]
                     ) -> list[tuple[Occurrence, list[tuple[str, str]]]]:
         """Non-overlapping matches, longest phrase first (so "painted logo" beats "logo");
@@ -333,16 +348,22 @@ class _Vocabulary:
         out.sort(key=lambda x: x[0].start)
         starts = {occ.start for occ, _ in out}
         ends = {occ.end for occ, _ in out if any(k == "skill" for k, _ in _)}
-        for i, st in enumerate(stems):
-            if i in taken or st not in self.values:
-                continue
-            prev = tokens[i - 1] if i > 0 else None
-            near = prev in _VALUE_BEFORE or (i + 1) in starts or i in ends or (i - 1) in ends
+        values: list[tuple[int, int, str, list[str]]] = []
+        for key, (value, ids) in sorted(self.value_phrases.items(), key=lambda x: -len(x[0])):
+            for s, e in _find(stems, key):
+                if not any(i in taken for i in range(s, e)):
+                    taken.update(range(s, e))
+                    values.append((s, e, value, ids))
+        values += [(i, i + 1, tokens[i], self.values[st]) for i, st in enumerate(stems)
+                   if i not in taken and st in self.values]
+        for s, e, value, ids in values:
+            prev = tokens[s - 1] if s > 0 else None
+            near = prev in _VALUE_BEFORE or e in starts or s in ends or (s - 1) in ends
             # a value far from any mention still belongs to the task: it is attached to a
             # mention of its clause later ("paint a plastic sheet red")
             kind = "skill" if near else "vskill"
-            out.append((Occurrence(i, i + 1, (st,), negated(tokens, i)),
-                        [("value", tokens[i])] + [(kind, sid) for sid in self.values[st]]))
+            out.append((Occurrence(s, e, tuple(stems[s:e]), negated(tokens, s)),
+                        [("value", value)] + [(kind, sid) for sid in ids]))
         out.sort(key=lambda x: x[0].start)
         return out
 
@@ -579,7 +600,8 @@ class _Collect:
                     value_groups.add(own)
                     req.feature_groups.append(skill_ids)
                     req.group_positions.append(occ.start)
-                mentions.append((occ.start, tokens[occ.start], options, own))
+                value = next(v for k, v in meanings if k == "value")
+                mentions.append((occ.start, value, options, own))
                 continue
             process = [s for s in skill_ids if vocab.skills[s][1].kind == "process"]
             checks = [s for s in skill_ids if vocab.skills[s][1].kind == "check"]

@@ -41,6 +41,7 @@ from flexprod.agents.wording import (
     URL_PATTERN,
     foreign_language,
     is_numeral,
+    phrase,
     stem,
     tokenize,
     unit_of,
@@ -163,7 +164,7 @@ class KeywordReader:
         if shape is not None:
             return self._refuse(text, f"{shape}: this plant makes {', '.join(plant.shapes)}",
                                 "material", notes)
-        colour = _unknown_colour(text, plant)
+        colour = _unknown_colour(text, plant) or _unoffered_value(masked, plant)
         if colour is not None:
             return self._refuse(text, colour, "parameter", notes)
         unread = _unread_detail(masked, plant)  # stock ids and quoted texts taken out
@@ -297,6 +298,42 @@ def _unknown_colour(text: str, plant: PlantDescription) -> str | None:
             return (f"{tok}: the {mod.name} has the colours "
                     f"{', '.join(par.enum or [])}")
     return None
+
+
+#: words that make a value another one ("extra fine" is not fine)
+_VALUE_MODIFIERS = {stem(w) for w in [*SHADE_WORDS, "extra", "ultra", "very", "super",
+                                       "slightly", "semi", "half"]}
+
+
+def _unoffered_value(text: str, plant: PlantDescription) -> str | None:
+    """A named value the plant does not offer that would be read as one it does: a value
+    with a modifier ("extra fine" grit where it has fine), a word of a value of more words
+    alone ("walnut" where it has walnut_stain: the default colour was used)."""
+    stems = [stem(t) for t in tokenize(text)]
+    for mod, par in _named_value_parameters(plant):
+        values = {phrase(str(v)): str(v) for v in par.enum or []}
+        parts = {w: v for k, v in values.items() if len(k) > 1 for w in k if (w,) not in values}
+        taken = {i for k in values if len(k) > 1  # "walnut stain" as written
+                 for a, b in _find_phrase(stems, k) for i in range(a, b)}
+        offered = f"the {mod.name} takes {', '.join(values.values())} for {par.name}"
+        for i, st in enumerate(stems):
+            if i in taken:
+                continue
+            if (st,) in values and i > 0 and stems[i - 1] in _VALUE_MODIFIERS:
+                return f"{stems[i - 1]} {values[(st,)]}: {offered}"
+            if st in parts:
+                return f"{st}: {offered}; say {parts[st]!r} if that is the one"
+    return None
+
+
+def _named_value_parameters(plant: PlantDescription) -> list[tuple[ModuleSpec, ParameterSpec]]:
+    return [(m, p) for m in plant.modules for s in m.skills if s.kind == "process"
+            for p in order_parameters(m, s) if p.enum and all(isinstance(v, str) for v in p.enum)]
+
+
+def _find_phrase(stems: list[str], key: tuple[str, ...]) -> list[tuple[int, int]]:
+    n = len(key)
+    return [(i, i + n) for i in range(len(stems) - n + 1) if tuple(stems[i:i + n]) == key]
 
 
 #: "both of them", "all of them", "each of them": every product, as "both" alone says
