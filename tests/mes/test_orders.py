@@ -37,6 +37,10 @@ async def _order(h: Harness, task: str | None = None, order: Order | None = None
     ("drill a 12 mm hole in a steel sheet", "drilled", {"diameter_mm": 12}),
     ("drill a 0.5 inch hole 3 mm deep into a wooden sheet", "drilled",
      {"diameter_mm": 12.7, "depth_mm": 3}),
+    # set by a call after the one that makes the feature (dry after coat): the order was
+    # held as "the plant applied no duration_s" after painting the piece twice
+    ("coat a plastic sheet red and dry it for 120 s", "coated",
+     {"color": "red", "duration_s": 120}),
 ])
 def test_parameters_reach_the_plant(tmp_path: Path, task: str, feature: str,
                                     params: dict[str, Any]) -> None:

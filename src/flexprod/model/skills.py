@@ -256,7 +256,7 @@ def applied_parameters(plant: PlantDescription, events: Iterable[dict[str, Any]]
     value of each of the feature's order parameters among the calls of the visit
     (consecutive calls at one module) up to that call, else the module's variable of that
     name when the call ran (``data.vars`` of its event: the colour left loaded by an earlier
-    order). So a drilling's depth is not the depth of the milling after it, nor a coat's
+    order), and what the calls its skill makes after it set (the drying after a coat). So a drilling's depth is not the depth of the milling after it, nor a coat's
     colour the logo's painted next; the last visit that made a feature wins (rework).
     """
     visits: list[tuple[str, list[dict[str, Any]]]] = []
@@ -273,19 +273,41 @@ def applied_parameters(plant: PlantDescription, events: Iterable[dict[str, Any]]
         if mod is None or module == OUTSIDE:
             continue
         in_force: dict[str, Any] = {}  # the latest value of each parameter in this visit
+        open_: dict[str, str] = {}  # the features the last making call made -> that call
         for ev in calls:
-            in_force.update((k, v) for k, v in (ev.get("params") or {}).items()
-                            if v is not None)
+            params = {k: v for k, v in (ev.get("params") or {}).items() if v is not None}
+            in_force.update(params)
             func = mod.functionality(str(ev.get("functionality")))
+            makes = call_meaning(mod, func).features if func else frozenset()
             made_with = (ev.get("data") or {}).get("vars") or {}
-            for feature in sorted(call_meaning(mod, func).features if func else ()):
-                names = {p.name for s in mod.skills if feature in s.adds_features
-                         for p in order_parameters(mod, s)}
+            if makes and func is not None:
+                open_ = {f: func.name for f in makes}
+            for feature in sorted(makes):
                 # a value no call of the visit set is the module's own (a colour loaded
                 # for an earlier order), as the event of the call that made it says
                 out[feature] = {k: v for k, v in {**made_with, **in_force}.items()
-                                if k in names}
+                                if k in _feature_parameters(mod, feature)}
+            for feature, maker in open_.items() if not makes else ():
+                if _finishes(mod, feature, maker, func):
+                    # a call its skill makes after the feature's (the drying after a coat):
+                    # what it sets is the feature's too
+                    out[feature].update((k, v) for k, v in params.items()
+                                        if k in _feature_parameters(mod, feature))
     return out
+
+
+def _feature_parameters(mod: ModuleSpec, feature: str) -> set[str]:
+    return {p.name for s in mod.skills if feature in s.adds_features
+            for p in order_parameters(mod, s)}
+
+
+def _finishes(mod: ModuleSpec, feature: str, maker: str, func: FunctionalitySpec | None
+              ) -> bool:
+    """Whether a call of ``func`` comes after ``maker`` in a skill that adds ``feature``
+    (``dry`` after ``coat``; not ``select_color``, which begins the next skill)."""
+    return func is not None and any(
+        feature in s.adds_features and maker in s.realised_by
+        and func.name in s.realised_by[s.realised_by.index(maker) + 1:] for s in mod.skills)
 
 
 # --- where a skill leaves the workpiece ---------------------------------------------------------
