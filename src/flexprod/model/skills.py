@@ -256,8 +256,9 @@ def applied_parameters(plant: PlantDescription, events: Iterable[dict[str, Any]]
     value of each of the feature's order parameters among the calls of the visit
     (consecutive calls at one module) up to that call, else the module's variable of that
     name when the call ran (``data.vars`` of its event: the colour left loaded by an earlier
-    order), and what the calls its skill makes after it set (the drying after a coat). So a drilling's depth is not the depth of the milling after it, nor a coat's
-    colour the logo's painted next; the last visit that made a feature wins (rework).
+    order), and what the calls its skill makes after it set (the drying after a coat). So a
+    drilling's depth is not the depth of the milling after it, nor a coat's colour the
+    logo's painted next; the last visit that made a feature wins (rework).
     """
     visits: list[tuple[str, list[dict[str, Any]]]] = []
     for ev in events:
