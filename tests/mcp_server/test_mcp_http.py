@@ -121,6 +121,27 @@ def test_overview_and_plant_state_name_no_url(stack: Stack) -> None:
     assert "http" not in repr(overview) and "http" not in repr(state)
 
 
+def test_with_the_plant_down_no_answer_names_its_address(tmp_path: Any) -> None:
+    """Found by an engineer's trial: with the plant's control services down, overview,
+    plant_state, plan and events said "cannot read the plant's events at http://…"."""
+    async def go(url: str) -> list[str]:
+        async with http_session(url, ADMIN) as session:
+            answers = [error_of(await session.call_tool(tool, args)) for tool, args in (
+                ("overview", {}), ("plant_state", {}), ("events", {"last": 5}))]
+            planned = await session.call_tool("plan", {"task": TASK})
+            return [*answers, " ".join(getattr(c, "text", "") for c in planned.content)]
+
+    with running_stack(tmp_path) as down:
+        assert down.urls is not None
+        control = down.urls.control_url
+        down._servers[0].stop()  # the plant's control services
+        with mcp_over_http(down) as url:
+            answers = _run(go, url)
+    for text in answers:
+        assert control not in text and "127.0.0.1:" + control.rsplit(":", 1)[1] not in text
+    assert any("<plant>" in text for text in answers), answers
+
+
 def test_resources_and_prompts(stack: Stack) -> None:
     async def go(url: str) -> None:
         async with http_session(url, ADMIN) as session:

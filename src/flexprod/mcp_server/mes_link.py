@@ -9,10 +9,12 @@ agent host shows why.
 from __future__ import annotations
 
 from typing import Any
+from urllib.parse import urlsplit
 
 import httpx
 
 from flexprod.errors import FlexprodError
+from flexprod.mcp_server.redact import only_known_origins
 from flexprod.security.client import BearerAuth
 
 __all__ = ["MesLink", "MesRefused"]
@@ -70,12 +72,22 @@ class MesLink:
 
     async def mes(self, method: str, path: str, *, token: str | None = None,
                   **kwargs: Any) -> Any:
-        """The JSON answer of one MES request."""
-        resp = await self._send(method, self.mes_url + path, "the MES", token, **kwargs)
+        """The JSON answer of one MES request, naming no address but the MES's and the AAS
+        server's (a reason that names a control service shows it as ``<plant>``)."""
         try:
-            return resp.json()
+            resp = await self._send(method, self.mes_url + path, "the MES", token, **kwargs)
+            answer = resp.json()
+        except MesRefused as exc:
+            raise MesRefused(only_known_origins(str(exc), self._origins()), exc.status
+                             ) from exc
         except ValueError as exc:
             raise MesRefused(f"the MES at {self.mes_url} answered {path} with no JSON") from exc
+        return only_known_origins(answer, self._origins())
+
+    def _origins(self) -> set[str]:
+        """The origins a host may see: the MES's and (once asked) the AAS server's."""
+        urls = [self.mes_url, *([self._aas_url] if self._aas_url else [])]
+        return {f"{p.scheme}://{p.netloc}".lower() for p in map(urlsplit, urls)}
 
     async def whoami(self) -> str | None:
         """Who this process's own token names, "name (role)" (None: the MES does not know
@@ -91,7 +103,10 @@ class MesLink:
     async def aas_url(self, token: str | None = None) -> str:
         """The AAS server the MES reads its twin from (asked once)."""
         if self._aas_url is None:
-            index = await self.mes("GET", "/", token=token)
+            try:  # as the MES wrote it: the answers shown to a host are told apart by it
+                index = (await self._send("GET", self.mes_url + "/", "the MES", token)).json()
+            except ValueError as exc:
+                raise MesRefused(f"the MES at {self.mes_url} answered / with no JSON") from exc
             url = index.get("aas_url") if isinstance(index, dict) else None
             if not isinstance(url, str) or not url.startswith(("http://", "https://")):
                 raise MesRefused("the MES names no AAS server (GET / has no aas_url)")

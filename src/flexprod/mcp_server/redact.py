@@ -8,11 +8,13 @@ shows each control service's origin as ``<plant>``: ``<plant>/cnc_1/functionalit
 
 from __future__ import annotations
 
+import re
+from typing import Any
 from urllib.parse import urlsplit
 
 from flexprod.twin.view import TwinPlant
 
-__all__ = ["PLACEHOLDER", "control_origins", "without_plant_urls"]
+__all__ = ["PLACEHOLDER", "control_origins", "only_known_origins", "without_plant_urls"]
 
 PLACEHOLDER = "<plant>"
 
@@ -32,3 +34,21 @@ def without_plant_urls(text: str, origins: list[str]) -> str:
     for origin in origins:
         text = text.replace(origin, PLACEHOLDER)
     return text
+
+
+_ORIGIN = re.compile(r"\b(?:https?|opc\.tcp)://[^\s/'\"<>),;]+", re.IGNORECASE)
+
+
+def only_known_origins(data: Any, known: set[str]) -> Any:
+    """``data`` (an MES answer, a message) with every URL origin but the ``known`` ones
+    (the MES's, the AAS server's) shown as :data:`PLACEHOLDER`: an MES's reason may name a
+    control service it could not reach ("cannot read the plant's events at http://…"), and
+    the twin that lists those may be what is unreachable."""
+    if isinstance(data, str):
+        return _ORIGIN.sub(lambda m: m.group(0) if m.group(0).lower().rstrip("/") in known
+                           else PLACEHOLDER, data)
+    if isinstance(data, dict):
+        return {k: only_known_origins(v, known) for k, v in data.items()}
+    if isinstance(data, list):
+        return [only_known_origins(v, known) for v in data]
+    return data
