@@ -117,6 +117,23 @@ def test_a_named_workpiece_and_slot_are_used(tmp_path: Path) -> None:
     run(go())
 
 
+def test_a_named_workpiece_that_does_not_fit_is_refused_with_what_it_is(tmp_path: Path
+                                                                          ) -> None:
+    """POST /plans and /orders with "workpiece": wp-alu-1 for a steel sheet said "no raw steel
+    sheet is in stock" (found by an MCP user's trial): the steel was there."""
+    async def go() -> None:
+        async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
+            (plan,) = await h.mes.preview("produce a steel sheet with a hole", "wp-alu-1")
+            assert plan.outcome == "refused"
+            assert "wp-alu-1, is aluminium sheet" in (plan.reason or ""), plan.reason
+            row = await h.mes.submit("produce a steel sheet with a hole", "wp-alu-1")
+            detail = await h.mes.wait(row["id"], timeout_s=60)
+            assert detail["state"] == "refused"
+            assert "wp-alu-1, is aluminium sheet" in detail["reason"]
+            assert _calls(h, "wp-alu-1") == []
+    run(go())
+
+
 def test_the_same_task_three_times_gives_three_products(tmp_path: Path) -> None:
     async def go() -> None:
         async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:

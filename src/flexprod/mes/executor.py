@@ -122,6 +122,15 @@ def planning_view(state: PlantState, claimed: set[str], requested: str | None) -
     return view
 
 
+def _requested_piece(state: PlantState, wp_id: str) -> str:
+    """What the workpiece an order names is, when the order cannot be made from it ("no raw
+    steel sheet is in stock" alone was untrue: the stock was left out for the named piece)."""
+    wp = state.workpieces[wp_id]
+    made = f", already {', '.join(sorted(wp.features))}" if wp.features else ""
+    returned = ", returned" if wp.returned else ""
+    return f"the workpiece it names, {wp_id}, is {wp.material} {wp.shape}{made}{returned}"
+
+
 #: orders whose workpieces stay where they are until someone recovers them
 STUCK: tuple[str, ...] = ("held", "failed")
 
@@ -327,6 +336,10 @@ class Mes:
         down = modules_down(await self.mirror.bodies(sync=False), StepFailure(""))
         plans = await self._agent(self._plan_order, order, view, held, down,
                                   long=len(order["task"]) > _LONG_TASK_CHARS)
+        if requested is not None and plans and plans[0].outcome == "refused" \
+                and plans[0].kind == "stock":
+            plans[0] = plans[0].model_copy(update={
+                "reason": f"{plans[0].reason}: {_requested_piece(live, requested)}"})
         return _Planned(plans, live, claimed, held)
 
     def _holders(self) -> str:
@@ -716,9 +729,11 @@ class Mes:
 
     async def _stock_is_held(self, order: dict[str, Any], live: PlantState,
                              order_id: int) -> bool:
-        """Whether the order could be planned if running orders gave their pieces back."""
+        """Whether the order could be planned if running orders gave their pieces back (from
+        the piece it names, if it names one)."""
         held = self.store.claimed_workpieces(exclude_order=order_id, states=STUCK)
-        plans = await self._agent(self._plan_order, order, live, held,
+        view = planning_view(live, set(), order["requested_workpiece"])
+        plans = await self._agent(self._plan_order, order, view, held,
                                   long=len(order["task"]) > _LONG_TASK_CHARS)
         return bool(plans) and plans[0].outcome == "planned"
 
