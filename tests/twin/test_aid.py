@@ -107,3 +107,34 @@ def test_control_hosts_check_opc_tcp_addresses_like_rest_urls() -> None:
     other_port = ControlHosts.of_urls([CONTROL, "opc.tcp://127.0.0.1:4841/"])
     assert len(twin.urls_outside(other_port)) == len(twin.allowed_urls) - 1  # faults stays
     assert not ControlHosts.parse(["127.0.0.1"]).allows("ftp://127.0.0.1/?id=i=1")
+
+
+def test_every_form_resolves_by_the_uri_rules_to_its_node(monkeypatch: pytest.MonkeyPatch
+                                                           ) -> None:
+    """A generic AID reader resolves ``href`` against ``base`` by RFC 3986: ``/?id=…`` (as it
+    was) dropped the endpoint's path ``/flexprod/`` (found by an engineer's trial)."""
+    import urllib.parse
+
+    for table in ("uses_relative", "uses_netloc"):  # opc.tcp as the hierarchical URI it is
+        monkeypatch.setattr(urllib.parse, table, [*getattr(urllib.parse, table), "opc.tcp"])
+    env = build_twin(load_description(), CONTROL, opcua=OPCUA)
+    resolved = 0
+    for sm in env.submodels:
+        if sm.semantic_id is None or sm.semantic_id.key[0].value != AID_SUBMODEL:
+            continue
+        for el in _walk(sm):
+            if el.id_short == "href" and isinstance(el, model.Property):
+                url = urllib.parse.urljoin(OPCUA.endpoint, str(el.value))
+                assert url.startswith(OPCUA.endpoint + "?id=nsu="), (el.value, url)
+                resolved += 1
+    assert resolved > 30
+
+
+def _walk(element: object) -> list[model.SubmodelElement]:
+    out: list[model.SubmodelElement] = []
+    children = getattr(element, "submodel_element", None)
+    if isinstance(element, model.SubmodelElementCollection | model.SubmodelElementList):
+        children = element.value
+    for child in children or []:
+        out += [child, *_walk(child)]
+    return out

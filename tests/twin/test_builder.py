@@ -181,3 +181,19 @@ def test_the_recovery_policies_are_data_in_the_twin(plant: PlantDescription) -> 
     assert twin.description.recovery == policy
     assert twin.description.recovery.actions("broken_tool") == ["hold"]
     assert twin.description.recovery.actions("quality_defect")[0] == "rework"  # a default
+
+
+def test_a_float_parameters_default_is_a_double(plant: PlantDescription) -> None:
+    """diameter_mm (float) defaults to 6 in the description: its Default was an xs:long
+    (found by an engineer's trial of the AID)."""
+    env = build_twin(plant, CONTROL)
+    defaults = []
+    for sm in env.submodels:
+        if sm.id_short == "Functionalities":
+            for func in sm.submodel_element:
+                for par in func.get_referable("Parameters").value:  # type: ignore[attr-defined]
+                    fields = {e.id_short: e for e in par.value}
+                    if "Default" in fields and fields["Type"].value == "float":
+                        defaults.append((fields["Name"].value, fields["Default"].value_type))
+    assert ("diameter_mm", model.datatypes.Double) in defaults
+    assert {t for _, t in defaults} == {model.datatypes.Double}

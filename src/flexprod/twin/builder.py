@@ -341,8 +341,10 @@ def _parameter(par: ParameterSpec) -> model.SubmodelElementCollection:
         elements.append(string_list("Enum", par.enum))
     if par.unit is not None:
         elements.append(prop("Unit", par.unit))
-    if par.default is not None:
-        elements.append(encode_value("Default", par.default))
+    if par.default is not None:  # a float parameter's default is an xs:double, even if 6
+        default = float(par.default) if par.type == "float" and isinstance(
+            par.default, int) and not isinstance(par.default, bool) else par.default
+        elements.append(encode_value("Default", default))
     return _smc(None, elements, sem.own("Parameter"))
 
 

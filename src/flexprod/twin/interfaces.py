@@ -356,5 +356,6 @@ def plant_interface(control_url: str, address: OpcUaAddress | None, title: str
 
 
 def _rel(address: OpcUaAddress, node: str) -> str:
-    """``/?id=…``: a node's href relative to the endpoint (AID Annex C)."""
-    return "/?" + address.url(node).split("?", 1)[1]
+    """``?id=…``: a node's href relative to the endpoint. Without a leading ``/``: by the
+    URI rules (RFC 3986 5.2) ``/?id=…`` would replace the endpoint's path (``/flexprod/``)."""
+    return "?" + address.url(node).split("?", 1)[1]
