@@ -248,3 +248,29 @@ def test_a_session_belongs_to_the_token_that_opened_it(stack: Stack) -> None:
         own = httpx.delete(url, headers={"Authorization": f"Bearer {ADMIN}",
                                          "mcp-session-id": session})
         assert own.status_code == 200
+
+
+def test_http_with_tokens_but_no_own_token_says_which_is_missing(tmp_path: Any) -> None:
+    """`flexprod mcp --http --mes URL --tokens FILE` said the MES does not accept "this
+    server's token (FLEXPROD_TOKEN)" when no FLEXPROD_TOKEN was set at all."""
+    import os
+    import subprocess
+    import sys
+
+    from flexprod.stack import free_port
+
+    with running_stack(tmp_path) as stack:
+        assert stack.urls is not None
+        env = {k: v for k, v in os.environ.items() if k != "FLEXPROD_TOKEN"}
+        done = subprocess.run(
+            [sys.executable, "-m", "flexprod", "mcp", "--http", "--port", str(free_port()),
+             "--mes", stack.urls.mes_url, "--tokens", str(tmp_path / "tokens.yaml")],
+            capture_output=True, text=True, timeout=60, env=env)
+        assert done.returncode == 1, done.stderr
+        assert "needs a token of its own" in " ".join(done.stderr.split())
+        env["FLEXPROD_TOKEN"] = "not-a-token-of-that-mes"
+        done = subprocess.run(
+            [sys.executable, "-m", "flexprod", "mcp", "--http", "--port", str(free_port()),
+             "--mes", stack.urls.mes_url, "--tokens", str(tmp_path / "tokens.yaml")],
+            capture_output=True, text=True, timeout=60, env=env)
+        assert done.returncode == 1 and "does not accept" in " ".join(done.stderr.split())

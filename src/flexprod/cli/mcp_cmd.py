@@ -61,6 +61,12 @@ def _check_known(mes: str) -> None:
     except httpx.HTTPError as exc:
         fail(f"cannot reach the MES at {mes}: {exc}")
     if resp.status_code in (401, 403):
+        import os
+
+        if not os.environ.get("FLEXPROD_TOKEN"):
+            fail(f"the MCP server needs a token of its own that the MES at {mes} knows (it "
+                 "lists the AAS resources with it): set FLEXPROD_TOKEN, for example to a "
+                 "viewer's token of the MES's tokens file; --tokens is who may call it")
         fail(f"the MES at {mes} does not accept this server's token (FLEXPROD_TOKEN): give "
              "the MCP server a token of that MES, and --tokens the MES's tokens file")
     if resp.status_code != 200:
