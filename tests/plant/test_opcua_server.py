@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 from collections.abc import Awaitable, Callable, Iterator
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -409,3 +410,33 @@ def test_a_refused_argument_is_marked_where_it_is(served: Served) -> None:
     assert wrong_type == ("BadInvalidArgument", ["Good", "BadTypeMismatch"])
     assert out_of_range == ("BadInvalidArgument", ["Good", "BadOutOfRange"])
     assert too_many[0] == "BadTooManyArguments"
+
+
+def test_a_number_that_is_not_finite_is_marked_out_of_range(served: Served) -> None:
+    """NaN and Inf were refused with every argument Good (an engineer's trial): the
+    argument at fault is BadOutOfRange, as docs/opcua.md says."""
+    async def work(client: Client, ns: int) -> list[tuple[str, list[str]]]:
+        out = []
+        for n, number in enumerate((math.nan, math.inf)):
+            request = ua.CallMethodRequest()
+            request.ObjectId = ua.NodeId.from_string(f"ns={ns};s=cnc_1")
+            request.MethodId = ua.NodeId.from_string(f"ns={ns};s=cnc_1.drill")
+            request.InputArguments = [ua.Variant(f"nan-{n}"),
+                                      ua.Variant(number, ua.VariantType.Double)]
+            [result] = await client.uaclient.call([request])
+            out.append((result.StatusCode.name, [r.name for r in result.InputArgumentResults]))
+        return out
+
+    assert with_client(served, work) == [("BadInvalidArgument", ["Good", "BadOutOfRange"])] * 2
+
+
+def test_an_oversized_call_is_refused_under_its_request_id(served: Served) -> None:
+    """The size check ran before the request id was read: last_error said request_id null,
+    so a client could not find its own refusal."""
+    async def work(client: Client, ns: int) -> str:
+        with pytest.raises(ua.UaStatusCodeError):
+            await call(client, ns, "painting_1", "select_color", "big-call-1", "x" * 70_000)
+        return str(await value(client, ns, "painting_1", "last_error"))
+
+    error = json.loads(with_client(served, work))
+    assert error["request_id"] == "big-call-1" and "larger than" in error["error"]["message"]

@@ -104,7 +104,7 @@ def _check_finite(params: dict[str, Any]) -> None:
         name = top if len(top) <= 64 else top[:64] + "..."
         if isinstance(value, float) and not math.isfinite(value):
             raise ParameterError(f"parameter {name!r}: expected a finite number, got {value!r}",
-                                 parameter=name)
+                                 parameter=name, problem="range")
         if isinstance(value, (dict, list, tuple)):
             if depth >= _PARAMS_NESTING:
                 raise ParameterError(f"parameter {name!r}: nested too deeply", parameter=name)

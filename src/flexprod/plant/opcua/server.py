@@ -185,8 +185,8 @@ class OpcUaPlantServer:
             return _DENIED
         rid: str | None = None
         try:
+            rid = request_id_of(args)  # first: a refusal names the call it refuses
             check_size(args, self.access.max_body if self.access else DEFAULT_MAX_BODY)
-            rid = request_id_of(args)
             body = await self._run(module, self.plant.call(
                 module, func.name, params_of(func, args), idempotency_key=rid, by=str(who)))
         except FlexprodError as exc:
