@@ -28,6 +28,11 @@ def test_reference_plant_loads_with_six_modules() -> None:
                              "P1", "P2", "L1"])
 
 
+def _func(data: dict, module: str, name: str) -> dict:
+    mod = next(m for m in data["modules"] if m["id"] == module)
+    return next(f for c in mod["components"] for f in c["functionalities"] if f["name"] == name)
+
+
 @pytest.mark.parametrize(
     ("mutate", "path_part", "message"),
     [
@@ -43,6 +48,11 @@ def test_reference_plant_loads_with_six_modules() -> None:
         (lambda d: d["modules"][3]["components"][3]["functionalities"][0]["preconditions"].append(
             {"expr": "spindel == 'on'"}), "functionalities[0] (drill).preconditions[3]",
          "unknown name(s) spindel"),
+        # found by a researcher's own plants: both passed the check and failed at run time
+        (lambda d: _func(d, "cnc_1", "drill")["parameters"][0].update(default=100),
+         "(diameter_mm).default", "100 is outside"),
+        (lambda d: _func(d, "storage_1", "retrieve")["parameters"][0]["enum"].append("C9"),
+         "(slot).enum", "'C9': not a place of module storage_1"),
     ],
 )
 def test_invalid_descriptions_name_file_path_and_fault(raw: dict, mutate, path_part: str,

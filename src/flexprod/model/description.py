@@ -462,6 +462,8 @@ def _walk_references(plant: PlantDescription, fail: Callable[[str, str], None]) 
                     fail(f"{fpath}.parameters", f"duplicate parameter {d!r}")
                 for pi, par in enumerate(func.parameters):
                     _check_param(par, fail, f"{fpath}.parameters[{pi}] ({par.name})")
+                    _check_place_enum(par, places, mod.id, fail,
+                                      f"{fpath}.parameters[{pi}] ({par.name})")
                 if func.travel_to is not None and func.travel_to not in pnames:
                     fail(f"{fpath}.travel_to", f"no parameter named {func.travel_to!r}")
                 if func.duration_param is not None:
@@ -622,6 +624,40 @@ def _check_param(par: ParameterSpec, fail: Any, path: str) -> None:
         fail(f"{path}.default", f"{par.default!r} is not one of {par.enum}")
     if (par.minimum is not None and par.maximum is not None and par.minimum > par.maximum):
         fail(path, "minimum is greater than maximum")
+    if par.default is not None:
+        problem = _default_problem(par)
+        if problem is not None:  # a call without it would fail at run time, not here
+            fail(f"{path}.default", problem)
+
+
+def _default_problem(par: ParameterSpec) -> str | None:
+    """What is wrong with a parameter's default for its own type and range."""
+    value = par.default
+    if par.type in ("int", "float"):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
+            return f"{value!r} is not a number"
+        if par.type == "int" and not float(value).is_integer():
+            return f"{value!r} is not an integer"
+        if par.minimum is not None and value < par.minimum or \
+                par.maximum is not None and value > par.maximum:
+            return (f"{value!r} is outside {par.minimum if par.minimum is not None else '…'}"
+                    f"–{par.maximum if par.maximum is not None else '…'}")
+    elif par.type == "bool" and not isinstance(value, bool):
+        return f"{value!r} is not true or false"
+    return None
+
+
+def _check_place_enum(par: ParameterSpec, places: list[str], module: str, fail: Any,
+                      path: str) -> None:
+    """An enum of the module's places (a slot to pick from) names only places: a value that
+    is none fails at run time ("'R7' is not a place of module rack_raw")."""
+    if not par.enum or not set(par.enum) & set(places):
+        return
+    strays = [v for v in par.enum if v not in places]
+    if strays:
+        fail(f"{path}.enum", f"{', '.join(map(repr, strays))}: not a place of module {module} "
+             f"(its places: {', '.join(places)})")
 
 
 def _check_expr(src: str, scope: AbstractSet[str], targets: AbstractSet[str], fail: Any,
