@@ -6,6 +6,7 @@ done ("bore a brass disc and paint it red" made a bored disc). Now it is refused
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -109,3 +110,24 @@ def test_a_value_the_plant_does_not_offer_is_refused(woodshop: PlantDescription,
     kind, reason, _ = _read(metalworks, "grind a brass disc with extra fine grit")
     assert kind == "parameter" and "extra fine" in (reason or "")
     assert _read(metalworks, "grind a brass disc with fine grit") == (None, None, ["ground"])
+
+
+@pytest.mark.parametrize(("task", "features"), [
+    # a rate is its own dimension: 0.2 mm/rev is the feed, not the bore (it was refused as
+    # a 0.2 mm bore, or as two values for the bore)
+    ("bore a brass disc with a feed of 0.2 mm/rev", {"bored": {"feed_mm_rev": 0.2}}),
+    ("bore a 10 mm hole in a brass disc at a feed of 0.3 mm per rev",
+     {"bored": {"bore_mm": 10, "feed_mm_rev": 0.3}}),
+])
+def test_a_rate_sets_the_parameter_in_that_unit(metalworks: PlantDescription, task: str,
+                                                features: dict[str, Any]) -> None:
+    got = understand(task, twin_from_description(metalworks, "http://127.0.0.1:5010"),
+                     initial_state(metalworks))
+    assert got.order is not None, got.reason
+    assert got.order.products[0].features == features
+
+
+def test_a_dimension_the_module_lacks_is_named(metalworks: PlantDescription) -> None:
+    """"2 mm deep" on a lathe that takes only a bore diameter was "bore 2 mm: takes 3–40"."""
+    kind, reason, _ = _read(metalworks, "bore a brass disc 2 mm deep")
+    assert kind == "parameter" and "takes no depth" in (reason or ""), reason

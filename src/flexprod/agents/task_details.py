@@ -17,6 +17,7 @@ from flexprod.agents.wording import (
     DETERMINERS,
     GENERIC_SHAPES,
     NUMBER_WORDS,
+    PER_UNITS,
     PRODUCT_MODIFIERS,
     PUNCT,
     UNITS,
@@ -106,16 +107,20 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
                 is_numeral(tok) or nxt not in ("in", "m", "s", "h")) and not (
                 nxt == "in" and i + 2 < len(tokens) and tokens[i + 2] in DETERMINERS):
             dim, factor = UNITS[nxt]
+            per, used = _per(tokens, i + 2)  # "0.2 mm/rev": a feed, not a length
+            if per is not None:
+                dim = f"{dim}/{per}"
+            end = i + 2 + used
             # nearest first, the words after the unit before those before the number: in
             # "3 mm deep and 6 mm wide", 6 mm is wide, not deep
-            near = tuple(stems[j] for j in [*range(i + 2, i + 5),
+            near = tuple(stems[j] for j in [*range(end, end + 3),
                                             *reversed(range(max(0, i - 3), i))]
                          if j < len(tokens) and tokens[j] not in PUNCT)
             value = number_value(tok)
             if value is None or value <= 0 and tok.startswith("0/"):
                 continue
             out.measures.append(Measure(i, value, nxt, dim, factor, near))
-            out.reserved.update((i, i + 1))
+            out.reserved.update(range(i, end))
         elif is_numeral(tok) and nxt is not None and stem(nxt) in vocab.count_words:
             # "3 passes": a number the word after it names, a parameter without a unit
             value = number_value(tok)
@@ -157,6 +162,17 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
                 k == "skill" for k, _ in vocab.phrases.get((stems[i],), [])):
             out.reserved.add(i)  # "the laser is broken": a statement about a module
     return out
+
+
+def _per(tokens: list[str], j: int) -> tuple[str | None, int]:
+    """What the unit before ``j`` is per, and how many tokens say it: "mm/rev" (the slash is
+    gone), "mm per rev", "mm per revolution"."""
+    if j < len(tokens) and tokens[j] == "per" and j + 1 < len(tokens) \
+            and tokens[j + 1] in PER_UNITS:
+        return PER_UNITS[tokens[j + 1]], 2
+    if j < len(tokens) and tokens[j] in PER_UNITS and len(tokens[j]) > 1:
+        return PER_UNITS[tokens[j]], 1
+    return None, 0
 
 
 def _slot_parameter_words(plant: PlantDescription) -> set[str]:

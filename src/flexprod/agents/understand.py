@@ -624,13 +624,22 @@ def _measure_param(mod: ModuleSpec, skill: SkillSpec, m: Measure) -> tuple[str, 
         raise OrderError(f"{m.value:g} {m.unit}: the {mod.name} takes no {m.dimension}",
                          kind="parameter")
     common = {stem(w) for w in _COMMON_NOUNS}
-    par = pars[0]
+    par = None
     for word in m.near:  # the nearest word that names one of the parameters
         hints = _DIMENSION_STEMS.get(word, {word}) - common
         named = [p for p in pars if _param_words(p) & hints]
         if named:
             par = named[0]
             break
+    if par is None and m.near and m.near[0] in _DIMENSION_STEMS and not any(
+            w.startswith(h) or h.startswith(w) for p in pars for w in _param_words(p)
+            for h in _DIMENSION_STEMS[m.near[0]]):  # "thick" is thickness_um
+        # "bore a disc 2 mm deep" where the lathe takes only a bore diameter: not the bore
+        said = next(w for w in _DIMENSION_WORDS if stem(w) == m.near[0])
+        raise OrderError(f"{m.value:g} {m.unit} {said}: the {mod.name} takes no "
+                         f"{_DIMENSION_WORDS[said]} (its {m.dimension} parameters: "
+                         f"{', '.join(p.name for p in pars)})", kind="parameter")
+    par = par or pars[0]
     factor = unit_of(par.unit)[1]  # type: ignore[index]
     value = round(m.value * m.factor / factor, 6)
     if float(value).is_integer():  # "8 mm" is 8, not 8.0

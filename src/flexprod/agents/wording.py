@@ -32,6 +32,7 @@ __all__ = [
     "PUNCT",
     "STOPWORDS",
     "NUMBER_WORDS",
+    "PER_UNITS",
     "UNITS",
     "URL_PATTERN",
     "Clause",
@@ -370,12 +371,28 @@ _PARAM_UNITS: dict[str, tuple[str, float]] = {
 }
 
 
+#: what a rate is per ("0.2 mm/rev", "mm per tooth", "mm/min") -> its one name
+PER_UNITS: dict[str, str] = {
+    "rev": "rev", "revs": "rev", "revolution": "rev", "revolutions": "rev", "r": "rev",
+    "tooth": "tooth", "teeth": "tooth", "min": "min", "minute": "min", "s": "s", "sec": "s",
+    "second": "s",
+}
+
+
 def unit_of(unit: str | None) -> tuple[str, float] | None:
     """The dimension and factor of a parameter's unit as the twin writes it (``None``: no
-    unit this reader can convert to)."""
+    unit this reader can convert to). A rate is its unit's dimension per what it is per:
+    ``mm/rev`` is ``("length/rev", 1.0)``."""
     if unit is None:
         return None
-    return _PARAM_UNITS.get(unit.strip().lower())
+    low = unit.strip().lower()
+    if low in _PARAM_UNITS:
+        return _PARAM_UNITS[low]
+    top, _, per = low.partition("/")
+    if top in _PARAM_UNITS and per.strip() in PER_UNITS:
+        dim, factor = _PARAM_UNITS[top]
+        return f"{dim}/{PER_UNITS[per.strip()]}", factor
+    return None
 
 
 def is_numeral(token: str) -> bool:
