@@ -36,6 +36,20 @@ def test_an_empty_task_is_bad_input_not_a_refusal(command: list[str]) -> None:
     assert res.exception is None or isinstance(res.exception, SystemExit)
 
 
+@pytest.mark.parametrize("command", [["plan", "", "--json"], ["demo", " ", "--json"],
+                                     ["plan", "a steel sheet", "--plant", "/no/such.yaml",
+                                      "--json"]])
+def test_with_json_an_error_is_json_on_stdout_too(command: list[str]) -> None:
+    """A researcher's scripts got an empty stdout (the error only on stderr) under --json."""
+    import json
+
+    res = CliRunner().invoke(app, command)
+    assert res.exit_code == 1
+    answer = json.loads(res.stdout)
+    assert answer["outcome"] == "error" and answer["exit_code"] == 1
+    assert answer["reason"] and res.stderr.startswith("error: ")  # people still read it
+
+
 @pytest.mark.parametrize("command", [["plan"], ["run", "--mes", "http://127.0.0.1:9"]])
 def test_no_task_at_all_is_a_usage_error(command: list[str]) -> None:
     """A new user found ``flexprod plan`` with nothing exit 1, where the README says a missing

@@ -31,8 +31,9 @@ if TYPE_CHECKING:
 try:  # recent typer carries its own copy of click (typer._click)
     from typer._click import Command, Context
     from typer._click.exceptions import UsageError
+    from typer._click.globals import get_current_context
 except ImportError:  # pragma: no cover - older typer runs on click itself
-    from click import Command, Context  # type: ignore[assignment]
+    from click import Command, Context, get_current_context  # type: ignore[assignment,no-redef]
     from click.exceptions import UsageError  # type: ignore[assignment]
 
 from flexprod.errors import FlexprodError
@@ -112,9 +113,22 @@ err_console = SafeConsole(stderr=True)
 
 def fail(error: str | FlexprodError, code: int = EXIT_ERROR) -> NoReturn:
     """Print an error in red on stderr and exit with ``code``; the message is printed as
-    written (it may quote a task, a file or a model's answer: never read as markup)."""
+    written (it may quote a task, a file or a model's answer: never read as markup). Under
+    ``--json`` stdout gets it too, as ``{"outcome": "error", "reason": …}``: a script that
+    reads the result finds one, not an empty stdout."""
     err_console.print(f"[bold red]error:[/] {escape(str(error))}", highlight=False)
+    if _json_asked():
+        print_json({"outcome": "error", "reason": str(error), "exit_code": code})
     raise typer.Exit(code)
+
+
+def _json_asked() -> bool:
+    ctx = get_current_context(silent=True)
+    while ctx is not None:
+        if ctx.params.get("as_json") or ctx.params.get("json_out"):
+            return True
+        ctx = ctx.parent
+    return False
 
 
 def usage_error(message: str) -> NoReturn:
