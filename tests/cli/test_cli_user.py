@@ -201,3 +201,12 @@ def test_an_unknown_skill_parameter_is_named_with_the_known_ones() -> None:
     res = runner.invoke(app, ["prompt", "operator", "robotino_7", "T1", "-p", "to=cnc_1"])
     assert res.exit_code == 0
     assert "to the CNC machine module" in res.output
+
+
+def test_a_plant_for_the_disturbance_benchmark_is_a_usage_error() -> None:
+    """`bench --disturbances --plant FILE` ran the shipped suite on the reference plants and
+    reported its numbers, exit 0: the cases name their plants."""
+    res = runner.invoke(app, ["bench", "--disturbances", "--plant",
+                              str(reference_plant_path())])
+    assert res.exit_code == 64
+    assert "each case names the plant" in _out(res)

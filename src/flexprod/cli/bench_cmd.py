@@ -19,6 +19,7 @@ from flexprod.cli.common import (
     console,
     fail,
     print_json,
+    usage_error,
 )
 from flexprod.errors import FlexprodError
 
@@ -272,6 +273,10 @@ def register(app: typer.Typer) -> None:
         if mode:
             modes = list(dict.fromkeys(mode))
         if disturbances:
+            if plant is not None:  # it ran the shipped suite on its own plants, silently
+                usage_error("--plant does not apply to --disturbances: each case names the "
+                            "plant it runs on (plant: in the suite, a shipped name or a "
+                            "path); give a suite of your own with --suite FILE")
             _run_disturbances(suite, backends[0], timeout, as_json)
         try:
             description = load_description(plant)
