@@ -131,3 +131,17 @@ def test_a_dimension_the_module_lacks_is_named(metalworks: PlantDescription) -> 
     """"2 mm deep" on a lathe that takes only a bore diameter was "bore 2 mm: takes 3–40"."""
     kind, reason, _ = _read(metalworks, "bore a brass disc 2 mm deep")
     assert kind == "parameter" and "takes no depth" in (reason or ""), reason
+
+
+def test_a_rework_a_rule_forbids_names_the_rule() -> None:
+    """A returned painted nameplate that is to get an engraved logo: the reason was "no
+    sequence of skills reaches the features …", not the rule (painting after the laser)."""
+    from tests.agents.conftest import add_returned
+
+    plant = load_description()
+    state = initial_state(plant)
+    add_returned(state, features=["milled", "coated"])
+    got = understand("the customer returned a wooden nameplate and wants an engraved logo",
+                     twin_from_description(plant, "http://127.0.0.1:5010"), state)
+    assert got.order is None and got.kind == "rules"
+    assert "rule R6" in (got.reason or "") and "already has coated" in (got.reason or "")

@@ -15,7 +15,7 @@ It is also how the benchmark knows the fewest steps a task needs (:func:`minimal
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -474,13 +474,21 @@ def plan_product(product: ProductOrder, twin: TwinPlant, state: PlantState, *,
             continue
         target = frozenset(wp.features) | frozenset(product.features)
         rework = frozenset(product.rework) & frozenset(wp.features)
-        steps = SkillSearch(plant, wp, home, target, checks, product.ships, state, rework,
-                            params=dict(product.features), store_at=store_at,
-                            slot=slot, avoid=avoid).search()
+        def search(rules_of: PlantDescription, wp: WorkpieceState = wp, home: ModuleSpec = home,
+                   target: frozenset[str] = target, rework: frozenset[str] = rework
+                   ) -> list[SkillStep] | None:
+            return SkillSearch(rules_of, wp, home, target, checks, product.ships, state,
+                               rework, params=dict(product.features), store_at=store_at,
+                               slot=slot, avoid=avoid).search()
+
+        steps = search(plant)
         if steps is not None and (best is None or len(steps) < best[0]):
             best = (len(steps), steps, wp)
         elif steps is None:
-            reasons.extend(_why_not(plant, wp, target, product))
+            said = _why_not(plant, wp, target, product)
+            blocking = _blocking_rule(plant, wp, target, search) if said[0].startswith(
+                _NO_SEQUENCE) else None
+            reasons.extend([blocking] if blocking else said)
     if best is None:
         result.reason = reasons[0] if reasons else "no valid plan under the process rules"
         result.kind = "stock" if reasons and reasons[0].startswith("slot") else (
@@ -642,6 +650,10 @@ def best_target(plant: PlantDescription, req: TaskRequest, wp: WorkpieceState,
     reasons = _limits(plant, req, wp)
     if not reasons and cands:
         reasons = _why_not(plant, wp, cands[0], None)
+        if reasons[0].startswith(_NO_SEQUENCE):
+            blocking = _blocking_rule(plant, wp, cands[0], lambda rules_of: SkillSearch(
+                rules_of, wp, home, cands[0], checks, req.ship, state, rework).search())
+            reasons = [blocking] if blocking else reasons
     return None, reasons
 
 
@@ -731,9 +743,27 @@ def _why_not(plant: PlantDescription, wp: WorkpieceState, target: frozenset[str]
                     out.append(f"{skill.name} ({skill.id}) cannot be done: {'; '.join(failed)}")
     if not out:
         want = ", ".join(sorted(target))
-        out.append(f"no sequence of skills reaches the features {want} for {wp.id} "
-                   "under the process rules")
+        out.append(f"{_NO_SEQUENCE} {want} for {wp.id} under the process rules")
     return out
+
+
+_NO_SEQUENCE = "no sequence of skills reaches the features"
+
+
+def _blocking_rule(plant: PlantDescription, wp: WorkpieceState, target: frozenset[str],
+                   search: Callable[[PlantDescription], list[SkillStep] | None]) -> str | None:
+    """The order rule without which the search finds a plan: the reason to give ("a returned
+    nameplate cannot get an engraved logo: rule R6, the laser before the paint"), where "no
+    sequence of skills reaches the features" names none."""
+    for rule in plant.rules:
+        if rule.kind != "order":
+            continue
+        if search(plant.model_copy(update={"rules": [r for r in plant.rules if r is not rule]})):
+            want = ", ".join(sorted(target - frozenset(wp.features))) or ", ".join(sorted(target))
+            has = ", ".join(sorted(wp.features))
+            return (f"{wp.id} cannot get {want} under the plant's rule {rule.id}: {rule.text}"
+                    + (f" ({wp.id} already has {has})" if has else ""))
+    return None
 
 
 def minimal_steps(task: str, twin: TwinPlant, state: PlantState) -> int | None:
