@@ -125,12 +125,17 @@ def test_a_named_workpiece_that_does_not_fit_is_refused_with_what_it_is(tmp_path
         async with harness(tmp_path / "m.db", agents=make_agents("planner")) as h:
             (plan,) = await h.mes.preview("produce a steel sheet with a hole", "wp-alu-1")
             assert plan.outcome == "refused"
-            assert "wp-alu-1, is aluminium sheet" in (plan.reason or ""), plan.reason
+            said = "wp-alu-1 is aluminium, the order asks for steel"
+            assert said in (plan.reason or ""), plan.reason
             row = await h.mes.submit("produce a steel sheet with a hole", "wp-alu-1")
             detail = await h.mes.wait(row["id"], timeout_s=60)
             assert detail["state"] == "refused"
-            assert "wp-alu-1, is aluminium sheet" in detail["reason"]
+            assert said in detail["reason"]
             assert _calls(h, "wp-alu-1") == []
+            # a piece that fits keeps the refusal's own reason (a slot that does not exist)
+            (plan,) = await h.mes.preview("drill a steel sheet and store it in slot B9",
+                                          "wp-steel-1")
+            assert "does not fit" not in (plan.reason or "") and "B9" in (plan.reason or "")
     run(go())
 
 

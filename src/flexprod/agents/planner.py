@@ -22,7 +22,7 @@ from typing import Any
 from flexprod.agents.task import TaskRequest
 from flexprod.agents.types import SkillStep
 from flexprod.model.description import ModuleSpec, PlantDescription, SkillSpec
-from flexprod.model.order import Order, ProductOrder, resolve_destination
+from flexprod.model.order import Order, ProductOrder, named_piece_problem, resolve_destination
 from flexprod.model.rules import order_broken
 from flexprod.model.semantics import skill_applicable
 from flexprod.model.skills import (
@@ -411,17 +411,6 @@ def _no_stock(plant: PlantDescription, state: PlantState, product: ProductOrder,
     return f"no {_stock_words(product)} is in stock"
 
 
-def _named_clash(wp: WorkpieceState, product: ProductOrder) -> str | None:
-    """What a named stock piece is not, of what the product line says it is."""
-    if product.material is not None and wp.material != product.material:
-        return f"{wp.id} is {wp.material}, the order asks for {product.material}"
-    if product.shape is not None and wp.shape != product.shape:
-        return f"{wp.id} is a {wp.shape}, the order asks for a {product.shape}"
-    if product.returned and not wp.returned:
-        return f"{wp.id} is not a returned product"
-    return None
-
-
 def _slot_problem(plant: PlantDescription, state: PlantState, product: ProductOrder,
                   wp_id: str) -> str | None:
     module, slot = resolve_destination(plant, product.destination)
@@ -453,7 +442,7 @@ def plan_product(product: ProductOrder, twin: TwinPlant, state: PlantState, *,
     if not items:
         result.reason, result.kind = _no_stock(plant, state, product, exclude), "stock"
         return result
-    clash = _named_clash(items[0][0], product) if product.workpiece is not None else None
+    clash = named_piece_problem(items[0][0], product) if product.workpiece is not None else None
     if clash is not None:
         result.reason, result.kind = clash, "material"
         return result

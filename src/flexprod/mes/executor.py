@@ -61,7 +61,13 @@ from flexprod.mes.recovery import (
     modules_down,
 )
 from flexprod.mes.store import ACTIVE_STATES, TERMINAL_STATES, OrderStore
-from flexprod.model.order import Order, ProductOrder, check_order, order_text
+from flexprod.model.order import (
+    Order,
+    ProductOrder,
+    check_order,
+    named_piece_problem,
+    order_text,
+)
 from flexprod.model.recovery import cause_of
 from flexprod.model.semantics import apply_call, handover_ready
 from flexprod.model.skills import applied_parameters, is_mover
@@ -122,13 +128,18 @@ def planning_view(state: PlantState, claimed: set[str], requested: str | None) -
     return view
 
 
-def _requested_piece(state: PlantState, wp_id: str) -> str:
-    """What the workpiece an order names is, when the order cannot be made from it ("no raw
-    steel sheet is in stock" alone was untrue: the stock was left out for the named piece)."""
-    wp = state.workpieces[wp_id]
-    made = f", already {', '.join(sorted(wp.features))}" if wp.features else ""
-    returned = ", returned" if wp.returned else ""
-    return f"the workpiece it names, {wp_id}, is {wp.material} {wp.shape}{made}{returned}"
+def _requested_clash(state: PlantState, wp_id: str, plan: ProcessPlan) -> str | None:
+    """Why the workpiece an order names does not fit its product, if that is why it was
+    refused ("no raw steel sheet is in stock" alone was untrue: the stock was left out for
+    the named piece); ``None`` when the piece fits and the refusal is another one."""
+    products = plan.order.products if plan.order is not None else []
+    if len(products) != 1:
+        return None
+    wp, product = state.workpieces[wp_id], products[0]
+    clash = named_piece_problem(wp, product)
+    if clash is None and wp.features and not product.returned and not product.rework:
+        clash = f"{wp_id} already has {', '.join(sorted(wp.features))}: it is no raw piece"
+    return None if clash is None else f"the workpiece the order names does not fit: {clash}"
 
 
 #: orders whose workpieces stay where they are until someone recovers them
@@ -338,8 +349,9 @@ class Mes:
                                   long=len(order["task"]) > _LONG_TASK_CHARS)
         if requested is not None and plans and plans[0].outcome == "refused" \
                 and plans[0].kind == "stock":
-            plans[0] = plans[0].model_copy(update={
-                "reason": f"{plans[0].reason}: {_requested_piece(live, requested)}"})
+            clash = _requested_clash(live, requested, plans[0])
+            if clash is not None:
+                plans[0] = plans[0].model_copy(update={"reason": clash})
         return _Planned(plans, live, claimed, held)
 
     def _holders(self) -> str:

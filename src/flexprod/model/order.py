@@ -34,9 +34,10 @@ from flexprod.model.skills import (
     slot_names,
     storage_modules,
 )
-from flexprod.model.state import OUTSIDE
+from flexprod.model.state import OUTSIDE, WorkpieceState
 
 __all__ = [
+    "named_piece_problem",
     "MAX_PRODUCTS",
     "MAX_QUANTITY",
     "REFUSAL_KINDS",
@@ -163,6 +164,18 @@ def _check_parameter(plant: PlantDescription, feature: str, name: str, value: An
         shown = _value_text(plant, feature, name, value)
         raise OrderError(f"{feature} {shown}: {mod.id} takes {_range_text(par)}",
                          kind="parameter") from None
+
+
+def named_piece_problem(wp: WorkpieceState, product: ProductOrder) -> str | None:
+    """What a named stock piece is not, of what the product line says it is (``None``: it
+    fits): the planner's reason for refusing it, and the MES's when an order names it."""
+    if product.material is not None and wp.material != product.material:
+        return f"{wp.id} is {wp.material}, the order asks for {product.material}"
+    if product.shape is not None and wp.shape != product.shape:
+        return f"{wp.id} is a {wp.shape}, the order asks for a {product.shape}"
+    if product.returned and not wp.returned:
+        return f"{wp.id} is not a returned product"
+    return None
 
 
 def resolve_destination(plant: PlantDescription, destination: str | None
