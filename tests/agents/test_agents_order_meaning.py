@@ -125,6 +125,8 @@ BLUE = {"coated": {"color": "blue"}}
     ("produce two steel sheets, one of them red and the other one blue",
      [(1, "steel", RED), (1, "steel", BLUE)]),
     ("two sheets of steel, one red and one blue", [(1, "steel", RED), (1, "steel", BLUE)]),
+    ("two steel sheets, the first red and the second blue",
+     [(1, "steel", RED), (1, "steel", BLUE)]),
     # listed values before one product
     ("make a red and a blue painted steel sheet", [(1, "steel", RED), (1, "steel", BLUE)]),
     ("a steel and an aluminium sheet with a hole",
@@ -146,9 +148,21 @@ def test_a_count_shared_out_is_one_product_per_part(twin: TwinPlant, state: Plan
     # a list of colours before a feature: one sheet with two logos, not two sheets
     ("a red and a blue logo on a steel sheet", "two values for color"),
     ("3 steel sheets with a hole, paint one of them green", "one of them"),
+    # a detail after the parts for every product: spelled out, only the last got it (review)
+    ("two steel sheets, one red and one blue, with a hole in each", "two values for color"),
+    ("two steel sheets, one red and one blue. Drill a hole in each.", "two values for color"),
+    ("two steel sheets, one red and one blue, and store them in B1", "two values for color"),
 ])
 def test_a_share_the_reader_is_not_sure_of_stays_refused(twin: TwinPlant, state: PlantState,
                                                          task: str, says: str) -> None:
     got = understand(task, twin, state)
     assert got.order is None
     assert says in (got.reason or "")
+
+
+def test_and_a_is_no_part_of_a_share(twin: TwinPlant, state: PlantState) -> None:
+    """"…, one painted red, and a hole in both" was split at "and a" (review): one order of
+    two sheets, both red with a hole, as before."""
+    got = understand("two steel sheets, one painted red, and a hole in both", twin, state)
+    assert got.order is not None, got.reason
+    assert _products(got.order) == [(2, "steel", {**RED, "drilled": {}})]

@@ -93,13 +93,17 @@ def woodshop() -> PlantDescription:
     return load_description(PLANTS / "woodshop.yaml")
 
 
-@pytest.mark.parametrize("task", ["coat an oak board with walnut stain",
-                                  "coat an oak board walnut_stain"])
-def test_a_value_of_two_words_is_read_as_written(woodshop: PlantDescription, task: str) -> None:
+@pytest.mark.parametrize(("task", "colour"), [
+    ("coat an oak board with walnut stain", "walnut_stain"),
+    ("coat an oak board walnut_stain", "walnut_stain"),
+    # a word of a value of two words beside a value of one: no refusal (review)
+    ("stain an oak board teal", "teal"), ("coat an oak board with teal stain", "teal")])
+def test_a_value_of_two_words_is_read_as_written(woodshop: PlantDescription, task: str,
+                                                 colour: str) -> None:
     got = understand(task, twin_from_description(woodshop, "http://127.0.0.1:5010"),
                      initial_state(woodshop))
     assert got.order is not None, got.reason
-    assert got.order.products[0].features == {"coated": {"color": "walnut_stain"}}
+    assert got.order.products[0].features == {"coated": {"color": colour}}
 
 
 def test_a_value_the_plant_does_not_offer_is_refused(woodshop: PlantDescription,

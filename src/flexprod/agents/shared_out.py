@@ -28,7 +28,8 @@ _PREPOSITIONS = frozenset({"with", "in", "into", "on", "of", "for", "from", "at"
 _COUNT = r"\d+|" + "|".join(w for w, n in NUMBER_WORDS.items() if 2 <= n <= 12
                             and w not in ("both", "pair", "couple", "dozen"))
 #: the words that begin one part: how many of the count it takes
-_ONE = r"one|a|an|another|the\s+other|the\s+second|the\s+third|the\s+fourth|the\s+last"
+_ONE = (r"one|another|the\s+other|the\s+first|the\s+second|the\s+third|the\s+fourth|"
+        r"the\s+last")
 _REST = r"the\s+rest|the\s+others|the\s+remaining(?:\s+ones)?|the\s+other\s+ones"
 _LEAD = rf"(?:{_REST}|{_ONE}|{_COUNT})"
 _SHARED = re.compile(
@@ -46,9 +47,16 @@ _AFTER = re.compile(r",?\s*(?:and\s+)?(?:then\s+)?\b(?:store|ship|deliver|send|p
                     r"bring|return|please|test|inspect|check)\b", re.IGNORECASE)
 
 
+#: words after the parts that give something to every product ("…, with a hole in each",
+#: "drill them"): spelled out, only the last part would get it
+_FOR_ALL = re.compile(r"\b(?:each|both|all|them|these|those|every)\b", re.IGNORECASE)
+
+
 def spelled_out(text: str, plant: PlantDescription) -> str | None:
     """``text`` with each shared-out count written as one product per part, or ``None``
     when it has none (or none the reading is sure of)."""
+    if len(text) > 2000:  # a catalogue, not an order of a few products (and the pattern
+        return None       # is quadratic in count words)
     nouns = _product_nouns(plant)
     out = _SHARED.sub(lambda m: _shared(m, nouns) or m.group(0), text)
     out = _listed_values(out, nouns, _value_words(plant))
@@ -67,6 +75,10 @@ def _shared(m: re.Match[str], nouns: set[str]) -> str | None:
     common = _COMMON.search(parts_text)
     if common is not None:
         parts_text = parts_text[:common.start()]
+    later = m.string[m.end():]
+    own = re.sub(r"\bof\s+them\b", " ", parts_text, flags=re.IGNORECASE)  # "one of them"
+    if _FOR_ALL.search(own) or _FOR_ALL.search(after) or _FOR_ALL.search(later):
+        return None  # a detail for every product the spelled-out text would give one
     parts = [_PART.fullmatch(p.strip()) for p in _SPLIT.split(parts_text.strip())]
     if len(parts) < 2 or any(p is None or not p.group("desc").strip() for p in parts):
         return None

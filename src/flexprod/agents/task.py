@@ -90,6 +90,7 @@ from flexprod.agents.wording import (
     clauses,
     negated,
     phrase,
+    phrase_spans,
     stem,
     tokenize,
     unit_of,
@@ -186,13 +187,6 @@ class TaskRequest:
     def asks_for_something(self) -> bool:
         return bool(self.feature_groups or self.check_skills or self.ship
                     or self.unknown_operations)
-
-
-def _find(stems: list[str], phrase_: tuple[str, ...]) -> list[tuple[int, int]]:
-    n = len(phrase_)
-    if n == 0:
-        return []
-    return [(i, i + n) for i in range(len(stems) - n + 1) if tuple(stems[i:i + n]) == phrase_]
 
 
 def _words(text: str) -> list[str]:
@@ -332,7 +326,7 @@ class _Vocabulary:
         for table in (self.phrases, self.weak):
             found: list[tuple[int, int, tuple[str, ...]]] = []
             for key in table:
-                for s, e in _find(stems, key):
+                for s, e in phrase_spans(stems, key):
                     found.append((s, e, key))
             found.sort(key=lambda x: (-(x[1] - x[0]), x[0]))
             for s, e, key in found:
@@ -350,7 +344,7 @@ class _Vocabulary:
         ends = {occ.end for occ, _ in out if any(k == "skill" for k, _ in _)}
         values: list[tuple[int, int, str, list[str]]] = []
         for key, (value, ids) in sorted(self.value_phrases.items(), key=lambda x: -len(x[0])):
-            for s, e in _find(stems, key):
+            for s, e in phrase_spans(stems, key):
                 if not any(i in taken for i in range(s, e)):
                     taken.update(range(s, e))
                     values.append((s, e, value, ids))
@@ -474,7 +468,7 @@ def read_products(text: str, plant: PlantDescription,
     reserved: set[int] = set(details.reserved)
     operations: list[tuple[int, str]] = []
     for key in sorted(vocab.operations, key=len, reverse=True):
-        for a, b in _find(stems, key):
+        for a, b in phrase_spans(stems, key):
             if any(i in reserved for i in range(a, b)) or (
                     b < len(tokens) and tokens[b] in GENERIC_MATERIALS):  # "cast iron"
                 continue

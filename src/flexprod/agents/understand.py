@@ -42,6 +42,7 @@ from flexprod.agents.wording import (
     foreign_language,
     is_numeral,
     phrase,
+    phrase_spans,
     stem,
     tokenize,
     unit_of,
@@ -308,32 +309,33 @@ _VALUE_MODIFIERS = {stem(w) for w in [*SHADE_WORDS, "extra", "ultra", "very", "s
 def _unoffered_value(text: str, plant: PlantDescription) -> str | None:
     """A named value the plant does not offer that would be read as one it does: a value
     with a modifier ("extra fine" grit where it has fine), a word of a value of more words
-    alone ("walnut" where it has walnut_stain: the default colour was used)."""
-    stems = [stem(t) for t in tokenize(text)]
+    alone ("walnut" where it has walnut_stain: the default colour was used). Not a word the
+    twin knows otherwise ("stain" as a skill's keyword), nor where the task names one of
+    the parameter's values ("coat it with teal stain")."""
+    tokens = tokenize(text)
+    stems = [stem(t) for t in tokens]
+    known = _plant_words(plant)
     for mod, par in _named_value_parameters(plant):
         values = {phrase(str(v)): str(v) for v in par.enum or []}
-        parts = {w: v for k, v in values.items() if len(k) > 1 for w in k if (w,) not in values}
-        taken = {i for k in values if len(k) > 1  # "walnut stain" as written
-                 for a, b in _find_phrase(stems, k) for i in range(a, b)}
+        named = [k for k in values if phrase_spans(stems, k)]
+        taken = {i for k in named if len(k) > 1 for a, b in phrase_spans(stems, k)
+                 for i in range(a, b)}
         offered = f"the {mod.name} takes {', '.join(values.values())} for {par.name}"
+        parts = {w: v for k, v in values.items() if len(k) > 1 for w in k
+                 if (w,) not in values and w not in known}
         for i, st in enumerate(stems):
             if i in taken:
                 continue
             if (st,) in values and i > 0 and stems[i - 1] in _VALUE_MODIFIERS:
-                return f"{stems[i - 1]} {values[(st,)]}: {offered}"
-            if st in parts:
-                return f"{st}: {offered}; say {parts[st]!r} if that is the one"
+                return f"{tokens[i - 1]} {tokens[i]}: {offered}"
+            if st in parts and not named:
+                return f"{tokens[i]}: {offered}; say {parts[st]!r} if that is the one"
     return None
 
 
 def _named_value_parameters(plant: PlantDescription) -> list[tuple[ModuleSpec, ParameterSpec]]:
     return [(m, p) for m in plant.modules for s in m.skills if s.kind == "process"
             for p in order_parameters(m, s) if p.enum and all(isinstance(v, str) for v in p.enum)]
-
-
-def _find_phrase(stems: list[str], key: tuple[str, ...]) -> list[tuple[int, int]]:
-    n = len(key)
-    return [(i, i + n) for i in range(len(stems) - n + 1) if tuple(stems[i:i + n]) == key]
 
 
 #: "both of them", "all of them", "each of them": every product, as "both" alone says

@@ -43,6 +43,7 @@ __all__ = [
     "unit_of",
     "negated",
     "phrase",
+    "phrase_spans",
     "stem",
     "tokenize",
 ]
@@ -231,6 +232,14 @@ def _diameter(m: re.Match[str]) -> str:
     """"Ø8" is a diameter of 8 mm: a drawing's sizes without a unit are millimetres
     (ISO 129-1); a unit written after it stays."""
     return f" diameter {m.group(1)} {(m.group(2) or 'mm').strip()} "
+
+
+def phrase_spans(stems: list[str], key: tuple[str, ...]) -> list[tuple[int, int]]:
+    """Where the phrase ``key`` (stems) occurs in ``stems``: (start, end) of each."""
+    n = len(key)
+    if n == 0:
+        return []
+    return [(i, i + n) for i in range(len(stems) - n + 1) if tuple(stems[i:i + n]) == key]
 
 
 def phrase(text: str) -> tuple[str, ...]:
