@@ -85,6 +85,7 @@ def test_it_is_refused_with_its_reason(twin: TwinPlant, state: PlantState, task:
     # the diameter sign as a drawing writes it: without a unit, millimetres ("Ø8 hole" was
     # eight holes, refused as a feature made eight times)
     ("Ø8 hole in a steel sheet", "steel", {"drilled": {"diameter_mm": 8}}),
+    ("drill a hole Ø8 in a steel sheet", "steel", {"drilled": {"diameter_mm": 8}}),
     ("a steel sheet, hole Ø8,5", "steel", {"drilled": {"diameter_mm": 8.5}}),
     ("a steel sheet with a \u2300 6.5 mm hole", "steel", {"drilled": {"diameter_mm": 6.5}}),
     ("drill a Ø0.25in hole into an aluminium sheet", "aluminium",
@@ -166,3 +167,12 @@ def test_and_a_is_no_part_of_a_share(twin: TwinPlant, state: PlantState) -> None
     got = understand("two steel sheets, one painted red, and a hole in both", twin, state)
     assert got.order is not None, got.reason
     assert _products(got.order) == [(2, "steel", {**RED, "drilled": {}})]
+
+
+@pytest.mark.parametrize("task", ["drill a steel sheet, do not skip the inspection",
+                                  "drill a steel sheet, never without inspection"])
+def test_a_negated_leaving_out_asks_for_it(twin: TwinPlant, state: PlantState,
+                                           task: str) -> None:
+    """Refused as leaving out a check a rule requires (review): two negations ask for it."""
+    got = understand(task, twin, state)
+    assert got.order is not None, got.reason

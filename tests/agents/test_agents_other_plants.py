@@ -122,6 +122,7 @@ def test_a_value_the_plant_does_not_offer_is_refused(woodshop: PlantDescription,
     ("bore a brass disc with a feed of 0.2 mm/rev", {"bored": {"feed_mm_rev": 0.2}}),
     ("bore a 10 mm hole in a brass disc at a feed of 0.3 mm per rev",
      {"bored": {"bore_mm": 10, "feed_mm_rev": 0.3}}),
+    ("bore a brass disc with a feed of 0.2 mm/r", {"bored": {"feed_mm_rev": 0.2}}),
 ])
 def test_a_rate_sets_the_parameter_in_that_unit(metalworks: PlantDescription, task: str,
                                                 features: dict[str, Any]) -> None:
@@ -132,9 +133,12 @@ def test_a_rate_sets_the_parameter_in_that_unit(metalworks: PlantDescription, ta
 
 
 def test_a_dimension_the_module_lacks_is_named(metalworks: PlantDescription) -> None:
-    """"2 mm deep" on a lathe that takes only a bore diameter was "bore 2 mm: takes 3–40"."""
+    """"2 mm deep" on a lathe that takes only a bore diameter was "bore 2 mm: takes 3–40";
+    "5 mm/s" (a speed the lathe has no parameter for) was a 5 mm bore (review)."""
     kind, reason, _ = _read(metalworks, "bore a brass disc 2 mm deep")
     assert kind == "parameter" and "takes no depth" in (reason or ""), reason
+    kind, reason, _ = _read(metalworks, "bore a brass disc at a feed of 5 mm/s")
+    assert kind == "parameter" and "length/s" in (reason or ""), reason
 
 
 def test_a_rework_a_rule_forbids_names_the_rule() -> None:
@@ -149,3 +153,45 @@ def test_a_rework_a_rule_forbids_names_the_rule() -> None:
                      twin_from_description(plant, "http://127.0.0.1:5010"), state)
     assert got.order is None and got.kind == "rules"
     assert "rule R6" in (got.reason or "") and "already has coated" in (got.reason or "")
+
+
+@pytest.mark.parametrize("task", [
+    # a plant with checks is asked for one in words its twin lacks: no refusal (review)
+    "bore a brass disc with a quality check", "bore a brass disc and test its quality",
+    "bore a brass disc, quality control please",
+    # a storage named with "deliver": a destination, not shipping
+    "bore a brass disc and deliver it to the finished goods rack"])
+def test_words_for_what_the_plant_has_are_not_refused(metalworks: PlantDescription,
+                                                      task: str) -> None:
+    kind, reason, features = _read(metalworks, task)
+    assert kind is None, reason
+    assert features == ["bored"]
+
+
+def test_check_its_quality_without_checks_is_refused(no_checks: PlantDescription) -> None:
+    kind, reason, _ = _read(no_checks, "bore a brass disc and check its quality")
+    assert kind == "operation", reason
+
+
+@pytest.fixture(scope="module")
+def furniture() -> PlantDescription:
+    return load_description(PLANTS / "furniture.yaml")
+
+
+def test_a_storage_named_as_destination_is_no_wish(furniture: PlantDescription) -> None:
+    """"the finished goods shelf": its "finished" asked for the spray booth's "finish" (a
+    customer's trial: sanded and painted), and "on the …" was dropped."""
+    for task in ("sand an oak board and store it in the finished goods shelf",
+                 "sand an oak board and put it on the finished goods shelf"):
+        got = understand(task, twin_from_description(furniture, "http://127.0.0.1:5010"),
+                         initial_state(furniture))
+        assert got.order is not None, got.reason
+        (product,) = got.order.products
+        assert sorted(product.features) == ["sanded"] and product.destination == \
+            "finished_shelf", (task, product)
+
+
+def test_where_a_piece_is_is_not_where_it_goes(metalworks: PlantDescription) -> None:
+    # review: "that is in the raw material rack" was read as the destination
+    assert _destination(metalworks, "bore the brass disc that is in the raw material rack") \
+        is None

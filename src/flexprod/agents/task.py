@@ -231,7 +231,8 @@ class _Vocabulary:
         self.operations = self._unknown_operations()
         #: stems of the general words for checking where the plant has checks ("do not
         #: inspect it" leaves them out)
-        self.check_stems = {stem(w) for w in CHECK_WORDS} if self._check_skills() else set()
+        self.check_stems = {stem(w) for w in CHECK_WORDS if " " not in w} \
+            if self._check_skills() else set()
 
     def _unknown_operations(self) -> list[tuple[str, ...]]:
         """Operations the plant lacks: the generic ones no plant has under their name, and

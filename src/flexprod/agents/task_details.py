@@ -86,7 +86,7 @@ class Details:
     measures: list[Measure] = field(default_factory=list)
     numbers: list[int] = field(default_factory=list)  # number tokens not yet placed
     slots: list[tuple[int, str, str]] = field(default_factory=list)  # pos, module, slot
-    stores: list[tuple[int, str]] = field(default_factory=list)  # pos, storage module
+    stores: list[tuple[int, str, int]] = field(default_factory=list)  # pos, module, words
     bad_slots: list[tuple[int, str]] = field(default_factory=list)
     ids: list[tuple[int, str]] = field(default_factory=list)
 
@@ -98,6 +98,8 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
               for p in m.places[1:]}
     slot_words = _SLOT_WORDS | _slot_parameter_words(vocab.plant)
     out.stores = _stores_named(tokens, stems, vocab.plant)
+    for pos, _, n in out.stores:  # "the finished goods rack": no "finish" wish
+        out.reserved.update(range(pos, pos + n))
     for i, tok in enumerate(tokens):
         nxt = tokens[i + 1] if i + 1 < len(tokens) else None
         if tok.startswith(_PLACEHOLDER) and tok in workpieces:
@@ -165,13 +167,10 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
 
 
 def _per(tokens: list[str], j: int) -> tuple[str | None, int]:
-    """What the unit before ``j`` is per, and how many tokens say it: "mm/rev" (the slash is
-    gone), "mm per rev", "mm per revolution"."""
-    if j < len(tokens) and tokens[j] == "per" and j + 1 < len(tokens) \
-            and tokens[j + 1] in PER_UNITS:
+    """What the unit before ``j`` is per, and how many tokens say it: "mm per rev" ("mm/rev"
+    reads so too, :func:`~flexprod.agents.wording.tokenize`)."""
+    if j + 1 < len(tokens) and tokens[j] == "per" and tokens[j + 1] in PER_UNITS:
         return PER_UNITS[tokens[j + 1]], 2
-    if j < len(tokens) and tokens[j] in PER_UNITS and len(tokens[j]) > 1:
-        return PER_UNITS[tokens[j]], 1
     return None, 0
 
 
@@ -188,7 +187,7 @@ def _slot_parameter_words(plant: PlantDescription) -> set[str]:
 
 
 def _stores_named(tokens: list[str], stems: list[str], plant: PlantDescription
-                  ) -> list[tuple[int, str]]:
+                  ) -> list[tuple[int, str, int]]:
     """Storage modules named as where a product goes, by id or name, after "in", "into",
     "to" or "at" ("store it in the finished goods rack"; "from the raw rack" is a source)."""
     stores = storage_modules(plant)
@@ -199,15 +198,22 @@ def _stores_named(tokens: list[str], stems: list[str], plant: PlantDescription
         j = i - 1
         while j >= 0 and tokens[j] in DETERMINERS:
             j -= 1
-        if j < 0 or tokens[j] not in ("in", "into", "to", "at", "inside"):
-            continue
+        if j < 0 or tokens[j] not in ("in", "into", "to", "at", "inside", "on", "onto") \
+                or not any(stem(t) in _STORE_VERBS for t in tokens[max(0, j - 5):j]):
+            continue  # "the disc that is in the raw rack" says where it is, not where it goes
         for mod in stores:
             for words in (mod.id, mod.name):  # "rack_done" is read as "rack done"
                 name = tuple(stem(w) for w in re.findall(r"[a-z0-9]+", words.lower()))
                 if name and tuple(stems[i:i + len(name)]) == name:
-                    out.append((i, mod.id))
+                    out.append((i, mod.id, len(name)))
                     break
     return out
+
+
+#: verbs that send a product somewhere (a storage named after one is its destination)
+_STORE_VERBS = frozenset(stem(w) for w in (
+    "store", "put", "keep", "place", "bring", "return", "leave", "deliver", "move", "send",
+    "stow", "take", "go", "goes", "file", "stock"))
 
 
 def count_noun(tokens: list[str], i: int, vocab: _Vocabulary,
@@ -292,7 +298,7 @@ def place_details(req: TaskRequest, tokens: list[str], vocab: _Vocabulary,
     for pos, module, slot in details.slots:
         if lo <= pos < hi and ignored(pos) is None:
             req.slot = (module, slot)
-    for pos, module in details.stores:
+    for pos, module, _ in details.stores:
         if lo <= pos < hi and ignored(pos) is None and req.slot is None:
             req.store_module = module
     for pos, name in details.bad_slots:

@@ -67,7 +67,10 @@ _TIMES_COUNT = re.compile(r"\bx(\d+)\b")
 _INCH_MARK = re.compile(r"(\d)\s*(?:\"|''|″|”)")
 #: the diameter sign, as drawings write a hole or a bore: "Ø8", "⌀ 6.5 mm" (lower-cased Ø)
 _DIAMETER_SIGN = re.compile(
-    r"[ø⌀∅]\s*(\d+(?:[.,]\d+)?)(\s*(?:mm|cm|um|in|inch|inches|millimet\w*|centimet\w*)\b)?")
+    r"[ø⌀∅]\s*(\d+(?:[.,]\d+)?)(\s*(?:mm|cm|um|inch|inches|millimet\w*|centimet\w*|"
+    r"in(?!\s+(?:a|an|the|this|that|our|my|your|it)\b))\b)?")  # "Ø8 in a sheet": no inches
+#: a rate written with a slash ("0.2 mm/rev", "50 mm/s"), which the tokens would lose
+_PER_SLASH = re.compile(r"\b(mm|cm|m|um|in)\s*/\s*(?=[a-z])", re.IGNORECASE)
 _DECIMAL_COMMA = re.compile(r"(\d),(\d+)(?=\s*(?:mm|cm|m|um|in|inch|inches|s|min|%)\b)")
 
 #: words that negate what follows them within a clause
@@ -188,13 +191,13 @@ COMMON_OPERATIONS: tuple[tuple[str, ...], ...] = (
     ("drill", "drilled", "drilling", "hole", "holes", "bore", "bored", "boring", "punch",
      "punched"),
     ("grind", "grinding", "sand", "sanded", "sanding"),
-    ("test", "tested", "testing", "quality test", "quality check", "quality control"),
-    ("ship", "shipped", "shipping", "dispatch", "dispatched", "deliver", "delivered",
-     "to the customer"),
+    ("ship", "shipped", "shipping", "dispatch", "dispatched", "to the customer"),
 )
 #: words for checking in general: asked of a plant without any check, refused; ruled out
 #: ("do not inspect it") where the plant's rules require a check, refused as a rule left out
-CHECK_WORDS: tuple[str, ...] = ("inspect", "inspected", "inspection", "inspecting")
+CHECK_WORDS: tuple[str, ...] = ("inspect", "inspected", "inspection", "inspecting", "test",
+                                "tested", "testing", "quality test", "quality check",
+                                "quality control", "quality")
 
 
 def stem(word: str) -> str:
@@ -224,6 +227,7 @@ def tokenize(text: str) -> list[str]:
     low = low.replace("&", " and ").replace("+", " and ")
     low = _TIMES_COUNT.sub(r"x \1", low)  # "x2" is "x 2"
     low = _DIAMETER_SIGN.sub(_diameter, low)
+    low = _PER_SLASH.sub(r"\1 per ", low)
     low = _DECIMAL_COMMA.sub(r"\1.\2", low)  # 8,5 mm is 8.5 mm
     return _TOKEN.findall(low)
 
@@ -261,8 +265,10 @@ def negated(tokens: list[str], start: int) -> bool:
     ("no hole", "isn't painted", "anything but steel", "instead of steel")."""
     for j in range(start - 1, max(-1, start - 5), -1):
         tok = tokens[j]
-        if tok in ("with", "without") and j > 0 and tokens[j - 1] in ("not", "no", "nor"):
+        if tok == "with" and j > 0 and tokens[j - 1] in ("not", "no", "nor"):
             return True  # "not with a pattern"
+        if tok in _LEAVING_OUT and _is_negation(tokens, j - 1):
+            return False  # "do not skip the inspection", "never without it": asked for
         if j > 0 and (tokens[j - 1], tok) in _RULE_OUT_PAIRS:
             return True
         if tok == "but" and j > 0 and tokens[j - 1] in _ANY_BUT:
@@ -274,6 +280,17 @@ def negated(tokens: list[str], start: int) -> bool:
         if tok in NEGATIONS or (tok == "t" and j > 0 and tokens[j - 1] in _NOT_CONTRACTED):
             return True
     return False
+
+
+#: negations that mean leaving something out: negated themselves, they ask for it
+_LEAVING_OUT = frozenset({"without", "skip", "omit", "avoid"})
+
+
+def _is_negation(tokens: list[str], j: int) -> bool:
+    """Whether ``tokens[j]`` (or the two before it) negates: "not", "never", "don't"."""
+    return any(k >= 0 and (tokens[k] in ("not", "no", "never", "nor")
+                           or tokens[k] == "t" and k > 0 and tokens[k - 1] in _NOT_CONTRACTED)
+               for k in (j, j - 1))
 
 
 @dataclass(frozen=True)
