@@ -36,7 +36,8 @@ def without_plant_urls(text: str, origins: list[str]) -> str:
     return text
 
 
-_ORIGIN = re.compile(r"\b(?:https?|opc\.tcp)://[^\s/'\"<>),;]+", re.IGNORECASE)
+_ORIGIN = re.compile(r"\b(?:https?|opc\.tcp)://(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9-]+"
+                     r"(?:\.[A-Za-z0-9-]+)*)(?::\d+)?", re.IGNORECASE)
 
 
 def only_known_origins(data: Any, known: set[str]) -> Any:
