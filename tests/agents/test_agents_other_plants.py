@@ -195,3 +195,19 @@ def test_where_a_piece_is_is_not_where_it_goes(metalworks: PlantDescription) -> 
     # review: "that is in the raw material rack" was read as the destination
     assert _destination(metalworks, "bore the brass disc that is in the raw material rack") \
         is None
+
+
+@pytest.mark.parametrize(("task", "features"), [
+    # a customer's trial: each ended done with the default colour or grit
+    ("finish an oak board with clear lacquer", {"sprayed": {"colour": "clear lacquer"}}),
+    ("paint an oak board RAL 9010", {"sprayed": {"colour": "RAL 9010"}}),
+    ("paint an oak board RAL9010", {"sprayed": {"colour": "RAL 9010"}}),
+    ("sand an oak board with P180 grit", {"sanded": {"grit": "P180"}}),
+    ("paint an oak board matt black", {"sprayed": {"colour": "matt_black"}}),
+])
+def test_named_values_with_words_and_numbers_are_read(furniture: PlantDescription, task: str,
+                                                      features: dict[str, Any]) -> None:
+    got = understand(task, twin_from_description(furniture, "http://127.0.0.1:5010"),
+                     initial_state(furniture))
+    assert got.order is not None, got.reason
+    assert got.order.products[0].features == features

@@ -296,8 +296,9 @@ class _Vocabulary:
                     continue
                 for par in func.parameters:
                     for v in par.enum or []:
-                        w = str(v).lower()
-                        if len(w) >= 3 and w.isalpha() and w not in STOPWORDS:
+                        w = re.sub(r"[\s_-]+", "", str(v).lower())  # "RAL 9010": ral9010
+                        if len(w) >= 3 and re.fullmatch(r"[a-z][a-z0-9]*", w) \
+                                and w not in STOPWORDS:  # "p180" too
                             ids = values.setdefault(stem(w), [])
                             if skill.id not in ids:
                                 ids.append(skill.id)
@@ -324,6 +325,13 @@ class _Vocabulary:
         stems = [stem(t) if t not in _PUNCT else t for t in tokens]
         taken = set(reserved)
         out: list[tuple[Occurrence, list[tuple[str, str]]]] = []
+        # a value of more words first: "clear lacquer" is a colour, not the skill "lacquer"
+        values: list[tuple[int, int, str, list[str]]] = []
+        for key, (value, ids) in sorted(self.value_phrases.items(), key=lambda x: -len(x[0])):
+            for s, e in phrase_spans(stems, key):
+                if not any(i in taken for i in range(s, e)):
+                    taken.update(range(s, e))
+                    values.append((s, e, value, ids))
         for table in (self.phrases, self.weak):
             found: list[tuple[int, int, tuple[str, ...]]] = []
             for key in table:
@@ -343,12 +351,6 @@ class _Vocabulary:
         out.sort(key=lambda x: x[0].start)
         starts = {occ.start for occ, _ in out}
         ends = {occ.end for occ, _ in out if any(k == "skill" for k, _ in _)}
-        values: list[tuple[int, int, str, list[str]]] = []
-        for key, (value, ids) in sorted(self.value_phrases.items(), key=lambda x: -len(x[0])):
-            for s, e in phrase_spans(stems, key):
-                if not any(i in taken for i in range(s, e)):
-                    taken.update(range(s, e))
-                    values.append((s, e, value, ids))
         values += [(i, i + 1, tokens[i], self.values[st]) for i, st in enumerate(stems)
                    if i not in taken and st in self.values]
         for s, e, value, ids in values:

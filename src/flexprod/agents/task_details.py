@@ -23,6 +23,7 @@ from flexprod.agents.wording import (
     UNITS,
     is_numeral,
     number_value,
+    phrase_spans,
     stem,
     unit_of,
 )
@@ -100,7 +101,12 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
     out.stores = _stores_named(tokens, stems, vocab.plant)
     for pos, _, n in out.stores:  # "the finished goods rack": no "finish" wish
         out.reserved.update(range(pos, pos + n))
+    # a named value with a number in it ("RAL 9010") is the value, not a number
+    in_values = {i for key in vocab.value_phrases for a, b in phrase_spans(stems, key)
+                 for i in range(a, b)}
     for i, tok in enumerate(tokens):
+        if i in in_values:
+            continue
         nxt = tokens[i + 1] if i + 1 < len(tokens) else None
         if tok.startswith(_PLACEHOLDER) and tok in workpieces:
             out.ids.append((i, workpieces[tok]))

@@ -603,9 +603,13 @@ def _put(params: dict[str, str | int | float | bool], feature: str, name: str,
 
 
 def _value_param(mod: ModuleSpec, skill: SkillSpec, word: str) -> tuple[str, str]:
+    """The parameter and the value a value word names ("ral9010" names "RAL 9010")."""
+    def squashed(text: str) -> str:
+        return stem(re.sub(r"[\s_-]+", "", text.lower()))
+
     for par in order_parameters(mod, skill):
         for value in par.enum or []:
-            if stem(str(value)) == stem(word):
+            if stem(str(value)) == stem(word) or squashed(str(value)) == squashed(word):
                 return par.name, str(value)
     raise OrderError(f"{word!r}: the {mod.name} takes no such value", kind="parameter")
 
