@@ -18,6 +18,8 @@ from flexprod.twin.view import TwinPlant
     # a check left out in general words that a rule requires (it was ignored)
     ("drill a steel sheet; do not inspect it", "rules", "leaves out 'inspect'"),
     ("drill a steel sheet without inspection", "rules", "leaves out 'inspection'"),
+    # a colour the words rule out, and the default is it ("any colour but" was read as it)
+    ("paint a steel sheet any colour but black", "parameter", "rules out black"),
     # a material the words rule out
     ("a drilled sheet, not steel", "material", "rules out steel"),
     ("a drilled sheet that is not made of steel", "material", "rules out steel"),

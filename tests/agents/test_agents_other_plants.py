@@ -211,3 +211,14 @@ def test_named_values_with_words_and_numbers_are_read(furniture: PlantDescriptio
                      initial_state(furniture))
     assert got.order is not None, got.reason
     assert got.order.products[0].features == features
+
+
+def test_a_value_ruled_out_is_never_the_one_used(furniture: PlantDescription) -> None:
+    """"any colour except signal white" was painted signal white (the default)."""
+    kind, reason, _ = _read(furniture, "paint an oak board any colour except signal white")
+    assert kind == "parameter" and "rules out signal white" in (reason or ""), reason
+    got = understand("paint an oak board, not signal white but matt black",
+                     twin_from_description(furniture, "http://127.0.0.1:5010"),
+                     initial_state(furniture))
+    assert got.order is not None and got.order.products[0].features == {
+        "sprayed": {"colour": "matt_black"}}

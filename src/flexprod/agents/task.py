@@ -180,6 +180,8 @@ class TaskRequest:
     #: "anything but wood"): what the product is made of must agree with both
     materials_named: list[str] = field(default_factory=list)
     materials_ruled_out: list[str] = field(default_factory=list)
+    #: named values the task rules out ("any colour except signal white")
+    values_ruled_out: list[str] = field(default_factory=list)
     #: check skills the task asks to leave out ("do not test it"), and the words that did
     checks_ruled_out: list[tuple[str, str]] = field(default_factory=list)
 
@@ -577,6 +579,7 @@ class _Collect:
                     req.checks_ruled_out += [
                         (v, words) for k, v in meanings
                         if k == "skill" and vocab.skills[v][1].kind == "check"]
+                    req.values_ruled_out += [v for k, v in meanings if k == "value"]
                 req.notes.append(f"ignored negated {words!r}")
                 continue
             if material is not None and why is None and req.material is None:

@@ -498,6 +498,7 @@ def _product(req: TaskRequest, plant: PlantDescription, state: PlantState) -> Pr
                 _put(params, feature, *_value_param(mod, skill, word))
             for m in req.measures.get(g, []):
                 _put(params, feature, *_measure_param(mod, skill, m))
+            _keep_ruled_out(req, mod, skill, feature, params)
     rework: list[str] = []
     for group in req.rework_groups:
         for sid in group:
@@ -600,6 +601,23 @@ def _put(params: dict[str, str | int | float | bool], feature: str, name: str,
         raise OrderError(f"{feature}: two values for {name} ({params[name]}, {value}); "
                          "say which one", kind="parameter")
     params[name] = value
+
+
+def _keep_ruled_out(req: TaskRequest, mod: ModuleSpec, skill: SkillSpec, feature: str,
+                    params: dict[str, str | int | float | bool]) -> None:
+    """Refuse a feature that would get a value the task rules out: named ("not red, blue"
+    is blue) or, where the task names none, the parameter's default ("any colour except
+    signal white" was painted signal white, the default)."""
+    for word in dict.fromkeys(req.values_ruled_out):
+        try:
+            name, value = _value_param(mod, skill, word)
+        except OrderError:
+            continue  # a value of another skill's parameter
+        par = next(p for p in order_parameters(mod, skill) if p.name == name)
+        if params.get(name, par.default) in (value, None):
+            others = ", ".join(str(v) for v in par.enum or [] if str(v) != value)
+            raise OrderError(f"{feature}: the task rules out {value} for {name}; say which "
+                             f"it is to be ({others})", kind="parameter")
 
 
 def _value_param(mod: ModuleSpec, skill: SkillSpec, word: str) -> tuple[str, str]:

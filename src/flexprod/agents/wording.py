@@ -271,8 +271,9 @@ def negated(tokens: list[str], start: int) -> bool:
             return False  # "do not skip the inspection", "never without it": asked for
         if j > 0 and (tokens[j - 1], tok) in _RULE_OUT_PAIRS:
             return True
-        if tok == "but" and j > 0 and tokens[j - 1] in _ANY_BUT:
-            return True
+        if tok == "but" and j > 0 and (tokens[j - 1] in _ANY_BUT or j > 1
+                                       and tokens[j - 2] in ("any", "every")):
+            return True  # "anything but steel", "any colour but black"
         if tok in CLAUSE_BREAKS:
             return False
         if tok in _NEGATION_CANCELS:
