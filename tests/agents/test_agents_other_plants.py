@@ -222,3 +222,19 @@ def test_a_value_ruled_out_is_never_the_one_used(furniture: PlantDescription) ->
                      initial_state(furniture))
     assert got.order is not None and got.order.products[0].features == {
         "sprayed": {"colour": "matt_black"}}
+
+
+@pytest.mark.parametrize(("task", "features", "destination"), [
+    # a customer's word for what one skill does, where the twin says another ("varnish" for
+    # the spray booth): an unprocessed board was shipped
+    ("varnish an oak board and deliver it to the customer", ["sprayed"], "outside"),
+    # a ship word as where it goes ("in the van"): it was stored in the raw rack
+    ("sand an oak board and put it in the van", ["sanded"], "outside"),
+])
+def test_customer_words_for_what_the_plant_does(furniture: PlantDescription, task: str,
+                                                features: list[str], destination: str) -> None:
+    got = understand(task, twin_from_description(furniture, "http://127.0.0.1:5010"),
+                     initial_state(furniture))
+    assert got.order is not None, got.reason
+    (product,) = got.order.products
+    assert sorted(product.features) == features and product.destination == destination

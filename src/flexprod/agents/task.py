@@ -218,6 +218,7 @@ class _Vocabulary:
         for shape in plant.shapes:
             self._add(self.phrases, phrase(shape), ("shape", shape))
         self.weak = self._weak_words()
+        self._add_family_words()
         self.values = self._value_words()
         self.value_phrases = self._value_phrases()
         self.known_stems = {s for p in [*self.phrases, *self.weak] for s in p}
@@ -287,6 +288,22 @@ class _Vocabulary:
             if len(ids) == 1 and s not in taken and ids <= wanted:  # only this skill uses it
                 self._add(weak, (s,), ("skill", next(iter(ids))))
         return {p: m for p, m in weak.items() if p not in self.phrases}
+
+    def _add_family_words(self) -> None:
+        """A customer's word for what one skill does, where the twin has another word of its
+        family (``wording.COMMON_OPERATIONS``): "varnish" for the spray booth that says
+        "spray", "van" for the robot that ships. Only where one skill has the family's
+        words: two would make the word ambiguous (it stays unread, as before)."""
+        for family in COMMON_OPERATIONS:
+            keys = [phrase(w) for w in family]
+            owners = {v for key in keys for table in (self.phrases, self.weak)
+                      for k, v in table.get(key, []) if k == "skill"}
+            if len(owners) != 1:
+                continue
+            sid = next(iter(owners))
+            for key in keys:
+                if key not in self.phrases and key not in self.weak:
+                    self._add(self.weak, key, ("skill", sid))
 
     def _value_words(self) -> dict[str, list[str]]:
         """Enum values of the parameters of process skills' functionalities → skill ids."""
@@ -406,7 +423,10 @@ def _ships(tokens: list[str], occ: Occurrence, vocab: _Vocabulary) -> bool:
     """A ship word that is not "send it back" (a return), "send it to the painting module" or
     "leave it in the storage" (a place inside the plant)."""
     if not _verb_position(tokens, occ):
-        return False
+        j = occ.start - 1
+        while j >= 0 and tokens[j] in _DETERMINERS:
+            j -= 1  # "put it in the van", "load it onto the truck": where it leaves in
+        return j >= 0 and tokens[j] in ("in", "into", "onto", "on") and j < occ.start - 1
     after = tokens[occ.end:occ.end + 6]
     for j, tok in enumerate(after):
         if tok in _PUNCT or tok in ("and", "then"):

@@ -187,11 +187,13 @@ COMMON_OPERATIONS: tuple[tuple[str, ...], ...] = (
     ("polish", "polished", "polishing", "buff", "buffed"),
     ("engrave", "engraved", "engraving", "etch", "etched", "laser", "lasered"),
     ("print", "printed", "printing", "stamp", "stamped", "emboss", "embossed"),
-    ("mill", "milled", "milling", "cut", "saw", "sawn"),
+    ("mill", "milled", "milling"),
+    ("cut", "saw", "sawn", "sawed"),
     ("drill", "drilled", "drilling", "hole", "holes", "bore", "bored", "boring", "punch",
      "punched"),
     ("grind", "grinding", "sand", "sanded", "sanding"),
-    ("ship", "shipped", "shipping", "dispatch", "dispatched", "to the customer"),
+    ("ship", "shipped", "shipping", "dispatch", "dispatched", "to the customer", "van",
+     "truck", "lorry", "courier"),
 )
 #: words for checking in general: asked of a plant without any check, refused; ruled out
 #: ("do not inspect it") where the plant's rules require a check, refused as a rule left out
