@@ -238,3 +238,36 @@ def test_customer_words_for_what_the_plant_does(furniture: PlantDescription, tas
     assert got.order is not None, got.reason
     (product,) = got.order.products
     assert sorted(product.features) == features and product.destination == destination
+
+
+@pytest.fixture(scope="module")
+def pcb_line() -> PlantDescription:
+    return load_description(PLANTS / "pcb_line.yaml")
+
+
+def test_details_a_customers_trial_found_dropped(furniture: PlantDescription,
+                                                 pcb_line: PlantDescription) -> None:
+    """Each was dropped (the default used) or refused although the plant has it."""
+    def features(plant: PlantDescription, task: str) -> dict[str, Any]:
+        got = understand(task, twin_from_description(plant, "http://127.0.0.1:5010"),
+                         initial_state(plant))
+        assert got.order is not None, (task, got.reason)
+        return got.order.products[0].features
+
+    assert features(furniture, "sand an mdf panel, two passes") == {"sanded": {"passes": 2}}
+    assert features(furniture, "paint an oak board matt_black with three coats") == {
+        "sprayed": {"colour": "matt_black", "coats": 3}}
+    assert features(furniture, "route a chamfer on an oak board 4 mm deep") == {
+        "routed": {"profile": "chamfer", "depth_mm": 4}}  # a value, not an unknown operation
+    assert features(furniture, "cut a plywood panel to 2 ft") == {
+        "cut_to_size": {"length_mm": 609.6}}
+    # the plant's own synonym of a material was an unknown workpiece id
+    assert sorted(features(pcb_line, "assemble and solder an FR-4 board")) == [
+        "populated", "soldered"]
+
+
+@pytest.mark.parametrize("task", ["populate an fr4 board and x-ray it",
+                                  "wash an fr4 board after soldering"])
+def test_operations_no_skill_does_are_refused(pcb_line: PlantDescription, task: str) -> None:
+    kind, reason, _ = _read(pcb_line, task)
+    assert kind == "operation", reason

@@ -240,8 +240,9 @@ class _Vocabulary:
     def _unknown_operations(self) -> list[tuple[str, ...]]:
         """Operations the plant lacks: the generic ones no plant has under their name, and
         the common families the twin has no word of ("paint" where nothing coats)."""
-        generic = [p for p in (phrase(o) for o in GENERIC_OPERATIONS)
-                   if p not in self.phrases and p not in self.weak]
+        values = {phrase(v) for v in self.values} | set(self.value_phrases)
+        generic = [p for p in (phrase(o) for o in GENERIC_OPERATIONS)  # "chamfer" as a
+                   if p not in self.phrases and p not in self.weak and p not in values]  # value
         stop = {stem(w) for w in STOPWORDS}
         families = [*COMMON_OPERATIONS, *([] if self._check_skills() else [CHECK_WORDS])]
         absent = [p for family in families for p in (phrase(o) for o in family)

@@ -129,7 +129,8 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
                 continue
             out.measures.append(Measure(i, value, nxt, dim, factor, near))
             out.reserved.update(range(i, end))
-        elif is_numeral(tok) and nxt is not None and stem(nxt) in vocab.count_words:
+        elif (is_numeral(tok) or tok in NUMBER_WORDS and tok not in ("both", "pair", "couple")
+              ) and nxt is not None and stem(nxt) in vocab.count_words:
             # "3 passes": a number the word after it names, a parameter without a unit
             value = number_value(tok)
             if value is not None:

@@ -214,7 +214,10 @@ def _mask_ids(text: str, state: PlantState, plant: PlantDescription
             out = pattern.sub(f" {word} ", out)
     names = {m.id.lower() for m in plant.modules} | {
         c.id.lower() for m in plant.modules for c in m.components} | {
-        s.id.lower() for m in plant.modules for s in m.skills}
+        s.id.lower() for m in plant.modules for s in m.skills} | {
+        w.lower() for mat in plant.materials for w in (mat.name, *mat.synonyms)} | {
+        str(v).lower() for m in plant.modules for s in m.skills  # "FR-4", "RAL-9010"
+        for p in order_parameters(m, s) for v in p.enum or []}
     unknown = next((m.group(0) for m in _ID_SHAPE.finditer(out)
                     if m.group(0).lower() not in names), None)
     return out, ids, unknown

@@ -176,7 +176,8 @@ GENERIC_OPERATIONS: tuple[str, ...] = (
     "countersink", "countersunk", "countersinking", "counterbore", "counterbored",
     "chamfer", "chamfered", "chamfering", "deburr", "deburred", "deburring", "ream",
     "reamed", "reaming", "knurl", "knurled", "knurling", "bevel", "bevelled", "beveled",
-    "threaded", "tapped hole",
+    "threaded", "tapped hole", "x-ray", "x-rayed", "xray", "wash", "washed", "washing",
+    "flying probe", "ultrasonic", "sterilize", "sterilise",
 )
 #: what many plants do, in the words customers use, one family per line: asked of a plant
 #: whose twin has no word of the family, it is an operation the plant lacks (refused, never
@@ -381,6 +382,7 @@ UNITS: dict[str, tuple[str, float]] = {
     "m": ("length", 1000.0), "meter": ("length", 1000.0), "metre": ("length", 1000.0),
     "meters": ("length", 1000.0), "metres": ("length", 1000.0),
     "in": ("length", 25.4), "inch": ("length", 25.4), "inches": ("length", 25.4),
+    "ft": ("length", 304.8), "foot": ("length", 304.8), "feet": ("length", 304.8),
     "um": ("length", 0.001), "micron": ("length", 0.001), "microns": ("length", 0.001),
     "micrometer": ("length", 0.001), "micrometre": ("length", 0.001),
     "micrometers": ("length", 0.001), "micrometres": ("length", 0.001),
