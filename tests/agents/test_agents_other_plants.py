@@ -271,3 +271,24 @@ def test_details_a_customers_trial_found_dropped(furniture: PlantDescription,
 def test_operations_no_skill_does_are_refused(pcb_line: PlantDescription, task: str) -> None:
     kind, reason, _ = _read(pcb_line, task)
     assert kind == "operation", reason
+
+
+@pytest.mark.parametrize("task", ["saw an oak board to 1200 x 400 mm",
+                                  "saw an oak board to 1200 mm x 400 mm",
+                                  "cut an oak board 1200mm x 400mm",
+                                  "cut an oak board to 1200 by 400 mm"])
+def test_two_sizes_are_length_and_width(furniture: PlantDescription, task: str) -> None:
+    """"1200 x 400 mm" was dropped (the saw's defaults, 600 × 300, were cut), and "saw" was
+    read as the past of "see", a narrative."""
+    got = understand(task, twin_from_description(furniture, "http://127.0.0.1:5010"),
+                     initial_state(furniture))
+    assert got.order is not None, got.reason
+    assert got.order.products[0].features == {
+        "cut_to_size": {"length_mm": 1200, "width_mm": 400}}
+
+
+def test_a_count_times_a_size_stays_a_count() -> None:
+    plant = load_description()
+    got = understand("drill a 2 x 5 mm hole in a steel sheet",
+                     twin_from_description(plant, "http://127.0.0.1:5010"), initial_state(plant))
+    assert got.order is not None and got.order.products[0].quantity == 2

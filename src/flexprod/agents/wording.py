@@ -12,7 +12,10 @@ can be refused by name when the twin has no such word), and a light stemmer.
 from __future__ import annotations
 
 import re
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
+
+from flexprod.model.order import MAX_QUANTITY
 
 __all__ = [
     "CLAUSE_BREAKS",
@@ -69,6 +72,9 @@ _INCH_MARK = re.compile(r"(\d)\s*(?:\"|''|″|”)")
 _DIAMETER_SIGN = re.compile(
     r"[ø⌀∅]\s*(\d+(?:[.,]\d+)?)(\s*(?:mm|cm|um|inch|inches|millimet\w*|centimet\w*|"
     r"in(?!\s+(?:a|an|the|this|that|our|my|your|it)\b))\b)?")  # "Ø8 in a sheet": no inches
+#: two sizes of one product ("1200 x 400 mm", "600mm x 300mm", "800 by 400 mm")
+_SIZES = re.compile(r"\b(\d+(?:\.\d+)?)\s*(mm|cm|m|in|inch|inches|ft)?\s*(?:x|×|by)\s*"
+                    r"(\d+(?:\.\d+)?)\s*(mm|cm|m|in|inch|inches|ft)\b")
 #: a rate written with a slash ("0.2 mm/rev", "50 mm/s"), which the tokens would lose
 _PER_SLASH = re.compile(r"\b(mm|cm|m|um|in)\s*/\s*(?=[a-z])", re.IGNORECASE)
 _DECIMAL_COMMA = re.compile(r"(\d),(\d+)(?=\s*(?:mm|cm|m|um|in|inch|inches|s|min|%)\b)")
@@ -231,6 +237,7 @@ def tokenize(text: str) -> list[str]:
     low = _TIMES_COUNT.sub(r"x \1", low)  # "x2" is "x 2"
     low = _DIAMETER_SIGN.sub(_diameter, low)
     low = _PER_SLASH.sub(r"\1 per ", low)
+    low = _SIZES.sub(_sizes, low)
     low = _DECIMAL_COMMA.sub(r"\1.\2", low)  # 8,5 mm is 8.5 mm
     return _TOKEN.findall(low)
 
@@ -239,6 +246,16 @@ def _diameter(m: re.Match[str]) -> str:
     """"Ø8" is a diameter of 8 mm: a drawing's sizes without a unit are millimetres
     (ISO 129-1); a unit written after it stays."""
     return f" diameter {m.group(1)} {(m.group(2) or 'mm').strip()} "
+
+
+def _sizes(m: re.Match[str]) -> str:
+    """"1200 x 400 mm" is 1200 mm long and 400 mm wide; "3 x 8 mm" stays three of 8 mm (a
+    count: no unit after the first number, and no more than an order's quantity)."""
+    first, unit = m.group(1), m.group(2)
+    if unit is None and float(first) <= MAX_QUANTITY:
+        return m.group(0)
+    unit = unit or m.group(4)
+    return f" {first} {unit} long and {m.group(3)} {m.group(4)} wide "
 
 
 def phrase_spans(stems: list[str], key: tuple[str, ...]) -> list[tuple[int, int]]:
@@ -312,8 +329,10 @@ class Clause:
     exclusive: bool
 
 
-def _background(words: list[str]) -> str | None:
-    """``"time"`` (a past-time word), ``"past"`` (a past verb form) or ``None`` (a request)."""
+def _background(words: list[str], mentions: AbstractSet[int] = frozenset()) -> str | None:
+    """``"time"`` (a past-time word), ``"past"`` (a past verb form) or ``None`` (a request).
+    A past form that is a request of the plant's ("saw" for a plant that saws: one of
+    ``mentions``) is no narrative."""
     if any(w in _REQUEST for w in words):
         return None
     for i, w in enumerate(words):
@@ -322,7 +341,8 @@ def _background(words: list[str]) -> str | None:
             return "time"
     if len(words) > 1 and words[0] in _PRONOUNS and words[1].endswith("ed"):
         return "past"  # "I polished my shoes today": the speaker's own story
-    return "past" if any(w in _PAST_AUX for w in words) else None
+    return "past" if any(w in _PAST_AUX and n not in mentions for n, w in enumerate(words)) \
+        else None
 
 
 def _is_exclusive(words: list[str], mentions: set[int]) -> bool:
@@ -359,7 +379,7 @@ def clauses(tokens: list[str], mentions: set[int] | frozenset[int] = frozenset()
         idx = [i for i in range(s, e) if tokens[i] not in PUNCT]
         words = [tokens[i] for i in idx]
         local = {n for n, i in enumerate(idx) if i in mentions}
-        why = _background(words)
+        why = _background(words, local)
         if why is None and tokens[e - 1] == ")" and not any(w in _REQUEST for w in words):
             why = "time"  # "(the painted ones are in slot B8)": an aside
         out.append(Clause(s, e, why is not None, why == "past", _is_exclusive(words, local)))
