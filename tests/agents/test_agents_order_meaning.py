@@ -178,3 +178,26 @@ def test_a_negated_leaving_out_asks_for_it(twin: TwinPlant, state: PlantState,
     """Refused as leaving out a check a rule requires (review): two negations ask for it."""
     got = understand(task, twin, state)
     assert got.order is not None, got.reason
+
+
+@pytest.mark.parametrize(("task", "products"), [
+    # what both get, after two products: the first got the verb, the second the rest
+    ("drill a steel sheet and an aluminium sheet, both painted red",
+     [(1, "steel", {"drilled": {}, **RED}), (1, "aluminium", {"drilled": {}, **RED})]),
+    ("polish a steel sheet and an aluminium sheet, both painted red",
+     [(1, "steel", {"polished": {}, **RED}), (1, "aluminium", {"polished": {}, **RED})]),
+])
+def test_what_both_get_goes_to_each(twin: TwinPlant, state: PlantState, task: str,
+                                    products: list[Any]) -> None:
+    got = understand(task, twin, state)
+    assert got.order is not None, got.reason
+    assert _products(got.order) == products
+
+
+@pytest.mark.parametrize("task", ["a drilled steel sheet and a plain steel sheet",
+                                  "two steel sheets, one drilled and one not"])
+def test_a_product_to_stay_plain_is_not_given_the_others_features(
+        twin: TwinPlant, state: PlantState, task: str) -> None:
+    """Both were drilled (the plain one took its neighbour's features)."""
+    got = understand(task, twin, state)
+    assert got.order is None and got.kind == "nothing" and "stay as it is" in (got.reason or "")

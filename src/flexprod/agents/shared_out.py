@@ -52,6 +52,12 @@ _AFTER = re.compile(r",?\s*(?:and\s+)?(?:then\s+)?\b(?:store|ship|deliver|send|p
 _FOR_ALL = re.compile(r"\b(?:each|both|all|them|these|those|every)\b", re.IGNORECASE)
 
 
+#: two products, then what both get: "drill a steel sheet and an aluminium sheet, both
+#: painted red" (the sentence's verb and its end go to each)
+_BOTH = re.compile(r"(?P<first>[^.;!?]+?)\s+and\s+(?P<second>[^,.;!?]+?)\s*,\s*(?:and\s+)?"
+                   r"(?:both|each|all)(?:\s+of\s+them)?\s+(?P<desc>[^.;!?]+)", re.IGNORECASE)
+
+
 def spelled_out(text: str, plant: PlantDescription) -> str | None:
     """``text`` with each shared-out count written as one product per part, or ``None``
     when it has none (or none the reading is sure of)."""
@@ -59,6 +65,7 @@ def spelled_out(text: str, plant: PlantDescription) -> str | None:
         return None       # is quadratic in count words)
     nouns = _product_nouns(plant)
     out = _SHARED.sub(lambda m: _shared(m, nouns) or m.group(0), text)
+    out = _BOTH.sub(lambda m: _both(m, nouns) or m.group(0), out)
     out = _listed_values(out, nouns, _value_words(plant))
     return out if out != text else None
 
@@ -92,6 +99,23 @@ def _shared(m: re.Match[str], nouns: set[str]) -> str | None:
                            for what, p in zip(products, parts, strict=True) if p)
     close = ")" if m.group("close") and m.group("sep") != "(" else ""
     return spelled + close + after
+
+
+def _both(m: re.Match[str], nouns: set[str]) -> str | None:
+    """"drill a steel sheet and an aluminium sheet, both painted red": "drill a steel sheet
+    painted red and drill an aluminium sheet painted red"."""
+    first, second, desc = m.group("first").strip(), m.group("second").strip(), \
+        m.group("desc").strip()
+    words = first.split()
+    start = next((i for i, w in enumerate(words) if w.lower() in ("a", "an", "one", "the")),
+                 None)
+    if start is None or not _names_product(" ".join(words[start:]), nouns) \
+            or not _names_product(second, nouns) or " and " in f" {first} ":
+        return None
+    verb = " ".join(words[:start])
+    second = f"{verb} {second}" if verb and not second.lower().startswith(verb.lower()) \
+        else second
+    return f"{first} {desc} and {second} {desc}"
 
 
 def _shares(leads: list[str], count: int) -> list[int] | None:

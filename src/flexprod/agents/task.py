@@ -150,6 +150,8 @@ class TaskRequest:
     #: skill ids of check skills the task asks for explicitly
     check_skills: list[str] = field(default_factory=list)
     returned: bool = False
+    #: the product is to stay as it is ("a plain steel sheet", "… and one not")
+    plain: bool = False
     ship: bool = False
     ship_skill: str | None = None
     #: mentions to be done again on a product that already has them ("polish it again",
@@ -535,6 +537,8 @@ def read_products(text: str, plant: PlantDescription,
                 req = described
                 req.notes.append("read the product from a clause in the past tense")
         place_details(req, tokens, vocab, details, by_start, ignored, lo, hi)
+        said = [t for t in tokens[lo:hi] if t not in _PUNCT]
+        req.plain = bool(_PLAIN & set(said)) or bool(said) and said[-1] in ("not", "no")
         products.append(req)
     share_features(products)
     everyone = next((r for r in products if r.ship_all), None)
@@ -550,6 +554,10 @@ def read_products(text: str, plant: PlantDescription,
         if req.material is None and req.workpiece is None:
             req.unknown_material = _unknown_material(tokens[lo:hi], vocab)
     return products
+
+
+#: words that say a product is to stay as it is
+_PLAIN = frozenset({"plain", "unprocessed", "untreated", "unpainted", "undrilled"})
 
 
 def _fallback_material(found: list[tuple[Occurrence, list[tuple[str, str]]]],

@@ -278,8 +278,8 @@ def share_features(products: list[TaskRequest]) -> None:
     if len(products) < 2:
         return
     for i, req in enumerate(products):
-        if req.feature_groups or req.check_skills or req.unknown_operations:
-            continue
+        if req.feature_groups or req.check_skills or req.unknown_operations or req.plain:
+            continue  # "a drilled steel sheet and a plain one": the plain one stays plain
         order = [*range(i - 1, -1, -1), *range(i + 1, len(products))]
         donor = next((products[j] for j in order if products[j].feature_groups), None)
         if donor is not None:

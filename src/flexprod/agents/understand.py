@@ -486,6 +486,9 @@ def _product(req: TaskRequest, plant: PlantDescription, state: PlantState) -> Pr
     if req.problems:
         kind, reason = req.problems[0]
         raise OrderError(reason, kind=kind)
+    if not req.asks_for_something and req.plain:
+        raise OrderError("a product of the task is to stay as it is: there is nothing to make "
+                         "of it; order only the products to be worked on", kind="nothing")
     if not req.asks_for_something:
         names = sorted({s.name for m in plant.modules for s in m.skills if s.kind == "process"})
         raise OrderError("the task asks for nothing this plant can do (its processing "
