@@ -15,14 +15,13 @@ from __future__ import annotations
 
 import re
 
+from flexprod.agents.task_details import PRODUCT_NOUNS
 from flexprod.agents.wording import GENERIC_COLOURS, GENERIC_SHAPES, NUMBER_WORDS, stem
 from flexprod.model import PlantDescription
 from flexprod.model.skills import order_parameters
 
 __all__ = ["spelled_out"]
 
-_PRODUCT_NOUNS = frozenset({"piece", "workpiece", "part", "product", "item", "blank",
-                            "sample", "unit"})
 _PREPOSITIONS = frozenset({"with", "in", "into", "on", "of", "for", "from", "at", "to",
                            "that", "which"})
 _COUNT = r"\d+|" + "|".join(w for w, n in NUMBER_WORDS.items() if 2 <= n <= 12
@@ -185,12 +184,8 @@ def _number(word: str) -> int | None:
 
 
 def _product_nouns(plant: PlantDescription) -> set[str]:
-    words = {*plant.shapes, *GENERIC_SHAPES, *_PRODUCT_NOUNS, *_material_words(plant)}
+    words = {*plant.shapes, *GENERIC_SHAPES, *PRODUCT_NOUNS, *plant.material_words}
     return {stem(w) for w in words}
-
-
-def _material_words(plant: PlantDescription) -> set[str]:
-    return {w.lower() for m in plant.materials for w in (m.name, *m.synonyms)}
 
 
 def _value_words(plant: PlantDescription) -> set[str]:
@@ -198,5 +193,5 @@ def _value_words(plant: PlantDescription) -> set[str]:
     materials ("a steel and an aluminium sheet")."""
     values = {str(v).lower() for m in plant.modules for s in m.skills
               for p in order_parameters(m, s) for v in p.enum or [] if isinstance(v, str)}
-    words = values | _material_words(plant) | GENERIC_COLOURS
+    words = values | plant.material_words | GENERIC_COLOURS
     return {w for w in words if re.fullmatch(r"[a-z]+", w)}

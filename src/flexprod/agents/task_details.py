@@ -34,8 +34,9 @@ if TYPE_CHECKING:
     from flexprod.agents.task import Occurrence, TaskRequest, _Vocabulary
     from flexprod.model.description import PlantDescription
 
-__all__ = ["EVERY_WORDS", "Details", "Measure", "count_noun", "find_details", "place_details",
-           "product_segments", "share_features", "takes_dimension", "vague_count"]
+__all__ = ["EVERY_WORDS", "PRODUCT_NOUNS", "Details", "Measure", "count_noun", "find_details",
+           "place_details", "product_segments", "share_features", "takes_dimension",
+           "vague_count"]
 
 _MODIFIERS = PRODUCT_MODIFIERS
 Ignored = Callable[..., str | None]
@@ -58,7 +59,7 @@ _INSTRUMENT = frozenset({"with", "using", "by", "on", "via", "in", "at", "into"}
 _STATEMENT_VERBS = frozenset({"is", "was", "are", "were", "seems", "seemed", "sounds",
                               "sounded", "looks", "looked", "has", "had", "gets", "got"})
 _SLOT_WORDS = frozenset({"slot", "place", "position", "compartment", "shelf", "bin"})
-_PRODUCT_NOUNS = frozenset({"piece", "pieces", "workpiece", "workpieces", "part", "parts",
+PRODUCT_NOUNS = frozenset({"piece", "pieces", "workpiece", "workpieces", "part", "parts",
                             "product", "products", "unit", "units", "item", "items",
                             "copies", "copy", "sample", "samples", "pcs"})
 _COUNT_AFTER = frozenset({"x", "of", "pcs"})
@@ -235,7 +236,7 @@ def count_noun(tokens: list[str], i: int, vocab: _Vocabulary,
         if tok in PUNCT or tok in ("and", "or", "with", "into", "in", "on", "for"):
             return None
         meanings = found.get(j, [])
-        if stem(tok) in shapes or tok in _PRODUCT_NOUNS:
+        if stem(tok) in shapes or tok in PRODUCT_NOUNS:
             return "product"
         if any(k == "skill" for k, _ in meanings) and j == i + 1 \
                 and not any(k == "value" for k, _ in meanings) \

@@ -214,8 +214,7 @@ def _mask_ids(text: str, state: PlantState, plant: PlantDescription
             out = pattern.sub(f" {word} ", out)
     names = {m.id.lower() for m in plant.modules} | {
         c.id.lower() for m in plant.modules for c in m.components} | {
-        s.id.lower() for m in plant.modules for s in m.skills} | {
-        w.lower() for mat in plant.materials for w in (mat.name, *mat.synonyms)} | {
+        s.id.lower() for m in plant.modules for s in m.skills} | plant.material_words | {
         str(v).lower() for m in plant.modules for s in m.skills  # "FR-4", "RAL-9010"
         for p in order_parameters(m, s) for v in p.enum or []}
     unknown = next((m.group(0) for m in _ID_SHAPE.finditer(out)
@@ -666,8 +665,10 @@ def _measure_param(mod: ModuleSpec, skill: SkillSpec, m: Measure) -> tuple[str, 
             for h in _DIMENSION_STEMS[m.near[0]]):  # "thick" is thickness_um
         # "bore a disc 2 mm deep" where the lathe takes only a bore diameter: not the bore
         said = next(w for w in _DIMENSION_WORDS if stem(w) == m.near[0])
+        noun = {"thick": "thickness", "dry": "drying time"}.get(_DIMENSION_WORDS[said],
+                                                               _DIMENSION_WORDS[said])
         raise OrderError(f"{m.value:g} {m.unit} {said}: the {mod.name} takes no "
-                         f"{_DIMENSION_WORDS[said]} (its {m.dimension} parameters: "
+                         f"{noun} (its {m.dimension} parameters: "
                          f"{', '.join(p.name for p in pars)})", kind="parameter")
     par = par or pars[0]
     factor = unit_of(par.unit)[1]  # type: ignore[index]

@@ -300,6 +300,11 @@ class PlantDescription(_Strict):
     def material_names(self) -> list[str]:
         return [m.name for m in self.materials]
 
+    @property
+    def material_words(self) -> set[str]:
+        """Every word a task may name a material by: names and synonyms, lower case."""
+        return {w.lower() for m in self.materials for w in (m.name, *m.synonyms)}
+
 
 # --- loading -------------------------------------------------------------------------------
 
