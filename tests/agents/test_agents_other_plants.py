@@ -292,3 +292,11 @@ def test_a_count_times_a_size_stays_a_count() -> None:
     got = understand("drill a 2 x 5 mm hole in a steel sheet",
                      twin_from_description(plant, "http://127.0.0.1:5010"), initial_state(plant))
     assert got.order is not None and got.order.products[0].quantity == 2
+
+
+def test_a_slot_the_storage_lacks_is_refused(pcb_line: PlantDescription) -> None:
+    """"store it in S11" where the store ends at S10: the destination was dropped."""
+    kind, reason, _ = _read(pcb_line, "populate an fr4 board and store it in S11")
+    assert kind == "stock" and "slot S11" in (reason or ""), reason
+    assert _destination(pcb_line, "populate an fr4 board and store it in S05") == \
+        "drystore_1/S05"

@@ -99,6 +99,7 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
     places = {p.name.lower(): (m.id, p.name) for m in storage_modules(vocab.plant)
               for p in m.places[1:]}
     slot_words = _SLOT_WORDS | _slot_parameter_words(vocab.plant)
+    prefixes = {m.group(1) for name in places if (m := re.fullmatch(r"([a-z]{1,2})\d+", name))}
     out.stores = _stores_named(tokens, stems, vocab.plant)
     for pos, _, n in out.stores:  # "the finished goods rack": no "finish" wish
         out.reserved.update(range(pos, pos + n))
@@ -148,6 +149,11 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
         elif tok in places and i > 0 and tokens[i - 1] in ("in", "into", "to", "at", "the") \
                 and i not in out.reserved:
             out.slots.append((i, *places[tok]))
+            out.reserved.add(i)
+        elif i > 0 and tokens[i - 1] in ("in", "into", "to", "at") and i not in out.reserved \
+                and (shape := re.fullmatch(r"([a-z]{1,2})\d{1,3}", tok)) is not None \
+                and shape.group(1) in prefixes:
+            out.bad_slots.append((i, tok))  # "store it in S11" where the shelf ends at S09
             out.reserved.add(i)
         elif is_numeral(tok) and i > 0 and tokens[i - 1] in _UNIT_BEFORE \
                 and i - 1 not in out.reserved and nxt not in UNITS:
