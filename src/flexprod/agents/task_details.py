@@ -116,21 +116,10 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
         elif number_value(tok) is not None and tok not in _COUNT_ONLY and nxt in UNITS and (
                 is_numeral(tok) or nxt not in ("in", "m", "s", "h")) and not (
                 nxt == "in" and i + 2 < len(tokens) and tokens[i + 2] in DETERMINERS):
-            dim, factor = UNITS[nxt]
-            per, used = _per(tokens, i + 2)  # "0.2 mm/rev": a feed, not a length
-            if per is not None:
-                dim = f"{dim}/{per}"
-            end = i + 2 + used
-            # nearest first, the words after the unit before those before the number: in
-            # "3 mm deep and 6 mm wide", 6 mm is wide, not deep
-            near = tuple(stems[j] for j in [*range(end, end + 3),
-                                            *reversed(range(max(0, i - 3), i))]
-                         if j < len(tokens) and tokens[j] not in PUNCT)
-            value = number_value(tok)
-            if value is None or value <= 0 and tok.startswith("0/"):
-                continue
-            out.measures.append(Measure(i, value, nxt, dim, factor, near))
-            out.reserved.update(range(i, end))
+            found = _measure_with_unit(tokens, stems, i)
+            if found is not None:
+                out.measures.append(found[0])
+                out.reserved.update(range(i, found[1]))
         elif (is_numeral(tok) or tok in NUMBER_WORDS and tok not in ("both", "pair", "couple")
               ) and nxt is not None and stem(nxt) in vocab.count_words:
             # "3 passes": a number the word after it names, a parameter without a unit
@@ -157,15 +146,9 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
             out.reserved.add(i)
         elif is_numeral(tok) and i > 0 and tokens[i - 1] in _UNIT_BEFORE \
                 and i - 1 not in out.reserved and nxt not in UNITS:
-            # "with rpm 3000": a unit written like a parameter's name, before its number
-            value = number_value(tok)
-            if value is not None:
-                unit = tokens[i - 1]
-                dim, factor = UNITS[unit]
-                near = tuple(stems[j] for j in [*range(max(0, i - 4), i - 1),
-                                                *range(i + 1, min(len(tokens), i + 4))]
-                             if tokens[j] not in PUNCT)
-                out.measures.append(Measure(i, value, unit, dim, factor, near))
+            written = _measure_unit_before(tokens, stems, i)  # "with rpm 3000"
+            if written is not None:
+                out.measures.append(written)
                 out.reserved.update((i - 1, i))
         elif is_numeral(tok) and i not in out.reserved:
             out.numbers.append(i)
@@ -178,6 +161,38 @@ def find_details(tokens: list[str], vocab: _Vocabulary, workpieces: dict[str, st
                 k == "skill" for k, _ in vocab.phrases.get((stems[i],), [])):
             out.reserved.add(i)  # "the laser is broken": a statement about a module
     return out
+
+
+def _measure_with_unit(tokens: list[str], stems: list[str], i: int
+                       ) -> tuple[Measure, int] | None:
+    """The measure of the number at ``i`` and the unit after it, and where it ends."""
+    tok, unit = tokens[i], tokens[i + 1]
+    dim, factor = UNITS[unit]
+    per, used = _per(tokens, i + 2)  # "0.2 mm/rev": a feed, not a length
+    if per is not None:
+        dim = f"{dim}/{per}"
+    end = i + 2 + used
+    # nearest first, the words after the unit before those before the number: in "3 mm
+    # deep and 6 mm wide", 6 mm is wide, not deep
+    near = tuple(stems[j] for j in [*range(end, end + 3), *reversed(range(max(0, i - 3), i))]
+                 if j < len(tokens) and tokens[j] not in PUNCT)
+    value = number_value(tok)
+    if value is None or value <= 0 and tok.startswith("0/"):
+        return None
+    return Measure(i, value, unit, dim, factor, near), end
+
+
+def _measure_unit_before(tokens: list[str], stems: list[str], i: int) -> Measure | None:
+    """A unit written like a parameter's name, before its number ("with rpm 3000")."""
+    value = number_value(tokens[i])
+    if value is None:
+        return None
+    unit = tokens[i - 1]
+    dim, factor = UNITS[unit]
+    near = tuple(stems[j] for j in [*range(max(0, i - 4), i - 1),
+                                    *range(i + 1, min(len(tokens), i + 4))]
+                 if tokens[j] not in PUNCT)
+    return Measure(i, value, unit, dim, factor, near)
 
 
 def _per(tokens: list[str], j: int) -> tuple[str | None, int]:
