@@ -3,7 +3,9 @@
 A person reads that as two products, each the head ("a steel sheet") with its own detail;
 the keyword reader reads one product per noun phrase. So the task is spelled out before it
 is read: "a steel sheet painted red and a steel sheet painted blue". The same for a list of
-colours before one product ("a red and a blue painted steel sheet").
+colours before one product ("a red and a blue painted steel sheet"), and for what two
+products both get ("drill a steel sheet and an aluminium sheet, both painted red": each is
+drilled and painted).
 
 Only where the reading is sure: the parts add up to the count ("the other", "the rest" take
 what is left) and the head names a product before any preposition ("two holes in a steel
@@ -44,13 +46,9 @@ _COMMON = re.compile(r",?\s*(?:and\s+)?\b(?:both|each|all)(?:\s+of\s+them)?\s+(?
 #: what follows the parts and belongs to every product ("…, and store them in B1")
 _AFTER = re.compile(r",?\s*(?:and\s+)?(?:then\s+)?\b(?:store|ship|deliver|send|put|place|"
                     r"bring|return|please|test|inspect|check)\b", re.IGNORECASE)
-
-
 #: words after the parts that give something to every product ("…, with a hole in each",
 #: "drill them"): spelled out, only the last part would get it
 _FOR_ALL = re.compile(r"\b(?:each|both|all|them|these|those|every)\b", re.IGNORECASE)
-
-
 #: two products, then what both get: "drill a steel sheet and an aluminium sheet, both
 #: painted red" (the sentence's verb and its end go to each)
 _BOTH = re.compile(r"(?P<first>[^.;!?]+?)\s+and\s+(?P<second>[^,.;!?]+?)\s*,\s*(?:and\s+)?"
