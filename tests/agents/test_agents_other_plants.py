@@ -300,3 +300,11 @@ def test_a_slot_the_storage_lacks_is_refused(pcb_line: PlantDescription) -> None
     assert kind == "stock" and "slot S11" in (reason or ""), reason
     assert _destination(pcb_line, "populate an fr4 board and store it in S05") == \
         "drystore_1/S05"
+
+
+def test_a_word_before_a_parameters_name_that_is_no_value_is_refused(
+        furniture: PlantDescription) -> None:
+    """"with fine grit" where the grits are P80…P240: "fine" was dropped and P120 used."""
+    kind, reason, _ = _read(furniture, "sand an oak board with fine grit")
+    assert kind == "parameter" and "fine grit" in (reason or "") and "P180" in (reason or "")
+    assert _read(furniture, "sand an oak board with P180 grit")[0] is None

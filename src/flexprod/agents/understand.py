@@ -332,7 +332,21 @@ def _unoffered_value(text: str, plant: PlantDescription) -> str | None:
                 return f"{tokens[i - 1]} {tokens[i]}: {offered}"
             if st in parts and not named:
                 return f"{tokens[i]}: {offered}; say {parts[st]!r} if that is the one"
+            if _names_parameter(par, st) and i > 0 and not named \
+                    and _unknown_word(tokens[i - 1], known):
+                return f"{tokens[i - 1]} {tokens[i]}: {offered}"  # "fine grit" (P120, P180…)
     return None
+
+
+def _names_parameter(par: ParameterSpec, word_stem: str) -> bool:
+    return word_stem in {stem(w) for w in par.name.split("_") if len(w) > 2}
+
+
+def _unknown_word(word: str, known: set[str]) -> bool:
+    """A plain word that means nothing to the plant or to the reader ("fine" before "grit"
+    where the grits are P120, P180: it was dropped and P120 used)."""
+    return word.isalpha() and len(word) > 2 and word not in STOPWORDS \
+        and stem(word) not in known and word not in known
 
 
 def _named_value_parameters(plant: PlantDescription) -> list[tuple[ModuleSpec, ParameterSpec]]:
