@@ -308,3 +308,14 @@ def test_a_word_before_a_parameters_name_that_is_no_value_is_refused(
     kind, reason, _ = _read(furniture, "sand an oak board with fine grit")
     assert kind == "parameter" and "fine grit" in (reason or "") and "P180" in (reason or "")
     assert _read(furniture, "sand an oak board with P180 grit")[0] is None
+
+
+def test_a_temperature_is_a_unit(pcb_line: PlantDescription) -> None:
+    """"solder it at 230 C" was a number without a unit; 300 C is over the oven's 260."""
+    got = understand("populate an fr4 board and solder it at 250 °C",
+                     twin_from_description(pcb_line, "http://127.0.0.1:5010"),
+                     initial_state(pcb_line))
+    assert got.order is not None, got.reason
+    assert got.order.products[0].features["soldered"] == {"peak_c": 250}
+    kind, reason, _ = _read(pcb_line, "populate an fr4 board and solder it at 300 C")
+    assert kind == "parameter" and "180–260" in (reason or ""), reason

@@ -412,6 +412,7 @@ UNITS: dict[str, tuple[str, float]] = {
     "hour": ("time", 3600.0), "hours": ("time", 3600.0),
     "rpm": ("rate", 1.0), "%": ("ratio", 1.0), "percent": ("ratio", 1.0),
     "pct": ("ratio", 1.0),
+    "c": ("temperature", 1.0), "celsius": ("temperature", 1.0), "degc": ("temperature", 1.0),
 }
 #: how the twin writes a parameter's unit -> (dimension, factor)
 _PARAM_UNITS: dict[str, tuple[str, float]] = {
@@ -419,6 +420,8 @@ _PARAM_UNITS: dict[str, tuple[str, float]] = {
     "um": ("length", 0.001), "µm": ("length", 0.001), "in": ("length", 25.4),
     "s": ("time", 1.0), "min": ("time", 60.0), "h": ("time", 3600.0),
     "1/min": ("rate", 1.0), "rpm": ("rate", 1.0), "%": ("ratio", 1.0),
+    "c": ("temperature", 1.0), "°c": ("temperature", 1.0), "degc": ("temperature", 1.0),
+    "celsius": ("temperature", 1.0),
 }
 
 
